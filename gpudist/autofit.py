@@ -17,6 +17,7 @@ from ._checks import as_finite_vector, choice, positive
 from .fit import LineSet, fit_lines
 from .fit import measure
 from .fit.fit import SHIFT_STD_MAX, SHIFT_STD_REL, undetermined_result
+from .framing import far_radius
 from .lines import geometry
 from .lines.detect import Detection, LineDetector, thin
 from .models.radial import KINDS, RadialModel
@@ -218,7 +219,7 @@ def heldout(fitter, arrays, center, params):
 def _verdict(fit, arrays, heldout_after, heldout_before, size, min_lines):
     """(determined, reason): whether the lines determine the model, in words."""
     c = fit.model.center
-    r_max = geometry.far_radius(c, size)
+    r_max = far_radius(c, size)
     unit = measure.unit_model(fit.model)
     reach = max(float(np.max(np.hypot(*(a - c).T))) for a in arrays) / r_max
     off = 0

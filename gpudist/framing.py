@@ -11,6 +11,21 @@ from ._checks import choice
 OUTPUT_MODES = ("same", "fit", "crop")
 
 
+def frame_corners(size, origin=(0.0, 0.0), step=1.0):
+    """(4, 2) outer corners of the pixel squares of a (w, h) grid whose pixel p is the point
+    origin + step * p (the frame itself by default)."""
+    w, h = size
+    unit = np.array([[-0.5, -0.5], [w - 0.5, -0.5], [-0.5, h - 0.5], [w - 0.5, h - 0.5]])
+    return np.asarray(origin, dtype=np.float64) + step * unit
+
+
+def far_radius(center, size, origin=(0.0, 0.0), step=1.0):
+    """Distance from ``center`` to the farthest outer pixel corner of a (w, h) grid (the frame
+    itself by default): the largest radius a model must cover over it."""
+    corners = frame_corners(size, origin, step)
+    return float(np.max(np.hypot(*(corners - np.asarray(center, dtype=np.float64)).T)))
+
+
 def frame_boundary(size, per_side=256):
     """Points along the outer edges of a (w, h) frame (pixel edges, -0.5 .. w - 0.5), as four
     (per_side, 2) arrays: left, right, top, bottom."""
@@ -50,8 +65,7 @@ def grid_is_covered(model, size, origin, step, src_size, samples=256):
         return False
     center = getattr(model, "center", None)
     if center is not None:
-        corners = origin + step * np.array([[0, 0], [w - 1, 0], [0, h - 1], [w - 1, h - 1]])
-        r_far = np.max(np.hypot(*(corners - center).T))
+        r_far = far_radius(center, (w, h), origin, step)
         radii = np.linspace(0, r_far, 4 * samples)
         probe = np.column_stack([center[0] + radii, np.full_like(radii, center[1])])
         if not np.isfinite(model.distort_points(probe)).all():

@@ -13,7 +13,7 @@ import pyopencl.cltypes as cltypes
 
 from ._checks import as_size, choice
 from .cl.engine import Engine, round_up
-from .framing import OUTPUT_MODES, output_grid
+from .framing import OUTPUT_MODES, far_radius, output_grid
 from .maps.fisheye import build_fisheye_map
 from .maps.lensfun import build_lensfun_map
 from .models.camera import CameraModel
@@ -60,8 +60,7 @@ def _build_radial_map(u, origin, step):
     iv = np.ascontiguousarray(model.monotone_intervals(), dtype=np.float64)
     iv_buf = u.to_device(iv)
     w, h = u.out_size
-    corners = np.array([[0, 0], [w - 1, 0], [0, h - 1], [w - 1, h - 1]]) * step + origin
-    r_max = max(float(np.max(np.hypot(*(corners - model.center).T))), 1.0)
+    r_max = max(far_radius(model.center, (w, h), origin, step), 1.0)
     if not r_max < 1e12:
         raise ValueError(f"model: the output grid reaches {r_max:.3g} px from the distortion "
                          "centre; expected a centre within 1e12 px of the image")

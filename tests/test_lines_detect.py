@@ -10,7 +10,7 @@ from gpudist import LineSet, RadialModel
 from gpudist.fit.fit import CENTER_BOUND
 from gpudist.autofit import fit_image
 from gpudist.lines import LineDetector, detect_lines, write_overlay
-from gpudist.lines.geometry import far_radius
+from gpudist.framing import far_radius
 from gpudist.lines.synth import render_edge, render_scene
 
 TRUE = RadialModel((330.0, 228.0), [1.0, 0.0, 1.0e-6, 0.0, 2e-12])

@@ -4,7 +4,8 @@ import pytest
 
 from gpudist import reference as ref
 from gpudist.lines.edges import EdgeDetector
-from gpudist.lines.geometry import division_model, far_radius
+from gpudist.framing import far_radius
+from gpudist.lines.geometry import division_model
 from gpudist.lines.hough import HoughEngine
 from gpudist.lines.synth import render_scene
 

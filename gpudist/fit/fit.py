@@ -7,6 +7,7 @@ import time
 import numpy as np
 
 from .._checks import as_finite_vector, as_size, choice, points_in_frame
+from ..framing import far_radius
 from ..models.radial import KINDS, RadialModel
 from . import algebraic
 from .lineset import LineSet
@@ -48,12 +49,6 @@ def _params(params):
     if len(set(vals)) != len(vals):
         raise ValueError(f"params: expected distinct powers, got {params!r}")
     return tuple(sorted(int(v) for v in vals))
-
-
-def _corners_rmax(center, size):
-    w, h = size
-    corners = np.array([[-0.5, -0.5], [w - 0.5, -0.5], [-0.5, h - 0.5], [w - 0.5, h - 0.5]])
-    return float(np.max(np.hypot(*(corners - center).T)))
 
 
 def _pixel_coeffs(exponents, k_norm, scale):
@@ -197,7 +192,7 @@ def _algebraic_at(ls, center, exponents, size):
     scale = float(np.sqrt(np.mean(np.sum(d * d, axis=1))))     # RMS radius A (seed sec. 5)
     if not scale > 0:
         scale = 1.0
-    r_max = _corners_rmax(center, size)
+    r_max = far_radius(center, size)
     cov = ls.basis_covariances(center, scale, (0,) + exponents)
     t_tensor = algebraic.quartic_tensor(cov)
     nb = len(exponents) + 1
@@ -359,7 +354,7 @@ def fit_lines(lines, image_size, center=None, optimize_center=False, kind="polyn
         c = alg_model.center
         k_start = res.theta[1:].copy()
         if kind == "division":
-            k_pix = division_from_polynomial(alg_model, _corners_rmax(c, size), exponents)
+            k_pix = division_from_polynomial(alg_model, far_radius(c, size), exponents)
             k_start = k_pix * scale ** np.array(exponents, dtype=np.float64)
         out = refine(ls.points, ls.offsets, c, scale, exponents, k_start, kind=kind,
                      optimize_center=free, loss=loss, zoom_grid=zoom_grid(size),
@@ -369,7 +364,7 @@ def fit_lines(lines, image_size, center=None, optimize_center=False, kind="polyn
         cand = RadialModel(out["center"], _pixel_coeffs(exponents, out["k"], scale),
                            kind=kind, image_size=size)
         ok = np.all(np.isfinite(cand.coeffs)) and cand.is_invertible(
-            _corners_rmax(cand.center, size))
+            far_radius(cand.center, size))
         # out["distances"]: source-pixel distances (scale-free), comparable across candidates
         score = robust_cost(out["distances"], loss) if ok else np.inf
         return score, cand, alg_model, res, out

@@ -11,6 +11,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from .._checks import positive
+from ..framing import far_radius, frame_corners
 from ..imageio import write_image
 from ..models.radial import RadialModel
 from . import geometry
@@ -170,8 +171,8 @@ class LineDetector:
         scale = np.where(ok, f, 1.0)
         # rho spans the corrected frame (its farthest corner; a point beyond it, possible only
         # where the model folds, is left out), at most 10 r_max: the accumulator stays bounded
-        rc = np.hypot(*(model.undistort_points(geometry.frame_corners(edges.size)) - c).T)
-        r_max = geometry.far_radius(c, edges.size)
+        rc = np.hypot(*(model.undistort_points(frame_corners(edges.size)) - c).T)
+        r_max = far_radius(c, edges.size)
         radius = float(min(np.max(rc[np.isfinite(rc)], initial=r_max), 10.0 * r_max)) + 1.0
         ok &= np.hypot(rel[:, 0], rel[:, 1]) < radius
         n_rho = self.hough.n_rho(radius)

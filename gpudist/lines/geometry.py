@@ -58,18 +58,6 @@ def correct_points(model, points, normals):
     return u, nc, ok
 
 
-def frame_corners(size):
-    """(4, 2) outer corners (pixels) of the pixel squares of a (w, h) frame."""
-    w, h = size
-    return np.array([[-0.5, -0.5], [w - 0.5, -0.5], [-0.5, h - 0.5], [w - 0.5, h - 0.5]])
-
-
-def far_radius(center, size):
-    """Distance from ``center`` to the farthest pixel corner of a (w, h) frame."""
-    corners = frame_corners(size)
-    return float(np.max(np.hypot(*(corners - np.asarray(center, dtype=np.float64)).T)))
-
-
 def suppress_peaks(peaks, n_theta, n_rho, radius_bins=(3, 3), limit=None):
     """Greedy non-maximum suppression of one accumulator's peaks.
 

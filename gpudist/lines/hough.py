@@ -10,7 +10,8 @@ import pyopencl as cl
 import pyopencl.cltypes as cltypes
 
 from ..cl.engine import Engine, round_up
-from .geometry import far_radius, strength_scores
+from ..framing import far_radius
+from .geometry import strength_scores
 
 #: the default search range of the normalised strength s = k r_max^2 (r_max: centre to the
 #: farthest corner); s = -0.6 moves the corner out by 2.5x (strong barrel), s > 0 is pincushion
