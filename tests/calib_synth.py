@@ -2,7 +2,8 @@
 board and seeded random poses (host maths only)."""
 import numpy as np
 
-from gpudist.models.camera import CameraModel, rodrigues
+from gpudist.models.camera import CameraModel
+from gpudist.models.rotations import rodrigues
 
 K_TRUE = np.array([[820.0, 0.0, 331.0], [0.0, 805.0, 247.0], [0.0, 0.0, 1.0]])
 DIST_TRUE = np.array([-0.28, 0.11, 0.0012, -0.0008, -0.02])

@@ -13,7 +13,8 @@ from gpudist.calib.homography import find_homographies, find_homography
 from gpudist.calib.lm import normal_blocks, schur_inverse
 from gpudist.calib.refine import Problem
 from gpudist.calib.render import _board_coordinates, render_chessboard
-from gpudist.models.camera import CameraModel, rodrigues
+from gpudist.models.camera import CameraModel
+from gpudist.models.rotations import rodrigues
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 from calib_synth import SIZE, dataset  # noqa: E402

@@ -11,7 +11,8 @@ from gpudist.calib.projection import compare_up_to_scale, dlt_projection, projec
     refine_projection
 from gpudist.calib.refine import Problem
 from gpudist.calib.zhang import extrinsics_from_homography, intrinsics_from_homographies
-from gpudist.models.camera import CameraModel, rodrigues
+from gpudist.models.camera import CameraModel
+from gpudist.models.rotations import rodrigues
 
 OPTIONS = {"k1k2": np.r_[DIST_TRUE[:2], 0, 0, 0], "k1k2p1p2": np.r_[DIST_TRUE[:4], 0],
            "k1k2p1p2k3": DIST_TRUE}

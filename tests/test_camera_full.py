@@ -39,7 +39,7 @@ def test_project_and_undistort_points_match_opencv(n, rng):
 
 
 def test_jacobian_is_exact(rng):
-    from gpudist.models.camera import distort_jacobian, distort_normalized
+    from gpudist.models.brown_conrady import distort_jacobian, distort_normalized
     xy = rng.uniform(-0.6, 0.6, size=(50, 2))
     jac = distort_jacobian(xy, D14)
     h = 1e-6

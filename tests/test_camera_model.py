@@ -5,7 +5,8 @@ import json
 import numpy as np
 import pytest
 
-from gpudist.models.camera import CameraModel, rodrigues, rotation_vector
+from gpudist.models.camera import CameraModel
+from gpudist.models.rotations import rodrigues, rotation_vector
 
 cv2 = pytest.importorskip("cv2")
 

@@ -6,7 +6,9 @@ Host maths only.
 import numpy as np
 
 from .._checks import as_size, choice
-from ..models.camera import CameraModel, distort_jacobian, distort_normalized, rotation_vector
+from ..models.brown_conrady import distort_jacobian, distort_normalized
+from ..models.camera import CameraModel
+from ..models.rotations import rotation_vector
 from .checks import check_solution, check_views
 from .homography import find_homographies
 from .projection import compare_up_to_scale, planar_projection_matrices

@@ -12,7 +12,7 @@ Host maths only.
 import numpy as np
 from scipy.optimize import least_squares
 
-from ..models.camera import rodrigues, rotation_vector
+from ..models.rotations import rodrigues, rotation_vector
 from ..models.fisheye import FisheyeModel
 from .homography import apply_homography, find_homography
 from .projection import compare_up_to_scale, project_with, projection_matrix

@@ -11,7 +11,7 @@ import numpy as np
 import scipy.sparse as sp
 from scipy.optimize import least_squares
 
-from ..models.camera import distort_jacobian, distort_normalized
+from ..models.brown_conrady import distort_jacobian, distort_normalized
 from .lm import levenberg_marquardt, normal_blocks, schur_inverse
 
 INTRINSIC_NAMES = ("fx", "fy", "cx", "cy", "skew")

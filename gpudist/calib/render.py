@@ -13,7 +13,8 @@ import numpy as np
 from scipy.ndimage import gaussian_filter
 from scipy.special import erf
 
-from ..models.camera import CameraModel, rodrigues  # noqa: F401 (CameraModel: doctest)
+from ..models.camera import CameraModel  # noqa: F401 (CameraModel: doctest)
+from ..models.rotations import rodrigues
 
 
 @dataclass(frozen=True)

@@ -15,7 +15,7 @@ import numpy as np
 
 from .._atomic import write_text
 from ..imageio import read_image, write_image
-from ..models.camera import distort_normalized
+from ..models.brown_conrady import distort_normalized
 from .refine import distortion_derivatives
 
 #: residual arrows are drawn this many times longer than they are, at most

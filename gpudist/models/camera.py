@@ -12,184 +12,16 @@ import numpy as np
 
 from .._checks import as_finite_vector, as_points, as_size
 from . import _json
+from .brown_conrady import (DIST_NAMES, as_dist, distort_jacobian, distort_normalized, fold_radius2,
+                            lens_terms, tilt_matrix)
 from .pinhole import PinholeModel, as_camera_matrix
+from .rotations import rodrigues
 
-__all__ = ["CameraModel", "DIST_NAMES", "as_camera_matrix", "distort_normalized",
-           "distort_jacobian", "fold_radius2", "rodrigues", "rotation_vector", "tilt_matrix"]
+__all__ = ["CameraModel", "camera_frame"]
 
-#: names of the distortion coefficients, in storage (OpenCV) order
-DIST_NAMES = ("k1", "k2", "p1", "p2", "k3", "k4", "k5", "k6", "s1", "s2", "s3", "s4",
-              "tau_x", "tau_y")
-#: the lengths OpenCV writes (and that ``CameraModel.dist`` takes): 5, 8 (rational),
-#: 12 (thin prism), 14 (tilted sensor)
-DIST_LENGTHS = (5, 8, 12, 14)
 
 _NEWTON_MAX = 100
 _BACKTRACK_MAX = 40
-
-
-def _as_dist(dist):
-    """(14,) full coefficients and the stored length (the shortest of 5, 8, 12, 14 holding
-    every non-zero one)."""
-    d = as_finite_vector(() if dist is None else dist, "dist", min_length=0)
-    if d.size not in (0, 1, 2, 4) + DIST_LENGTHS:
-        raise ValueError(f"dist: expected 4, 5, 8, 12 or 14 values (OpenCV's order k1, k2, p1, "
-                         f"p2, k3, k4, k5, k6, s1..s4, tau_x, tau_y), got {d.size} values "
-                         f"{d.tolist()}")
-    full = np.zeros(14)
-    full[:d.size] = d
-    nz = np.nonzero(full)[0]
-    last = int(nz[-1]) + 1 if nz.size else 0
-    return full, next(n for n in DIST_LENGTHS if n >= last)
-
-
-def _full(dist):
-    d = np.asarray(dist, dtype=np.float64).ravel()
-    if d.size == 14:
-        return d
-    out = np.zeros(14)
-    out[:d.size] = d
-    return out
-
-
-def tilt_matrix(tau_x, tau_y):
-    """OpenCV's tilted-sensor matrix (computeTiltProjectionMatrix): R = R_y(tau_y) R_x(tau_x),
-    then the projection back onto z = 1, [[R22, 0, -R02], [0, R22, -R12], [0, 0, 1]] R."""
-    cx, sx, cy, sy = np.cos(tau_x), np.sin(tau_x), np.cos(tau_y), np.sin(tau_y)
-    rx = np.array([[1, 0, 0], [0, cx, sx], [0, -sx, cx]])
-    ry = np.array([[cy, 0, -sy], [0, 1, 0], [sy, 0, cy]])
-    rxy = ry @ rx
-    proj = np.array([[rxy[2, 2], 0, -rxy[0, 2]], [0, rxy[2, 2], -rxy[1, 2]], [0, 0, 1]])
-    return proj @ rxy
-
-
-def _lens_terms(xy, d):
-    """The radial factor L = (1 + k1 s + k2 s^2 + k3 s^3) / (1 + k4 s + k5 s^2 + k6 s^3),
-    its derivative dL/ds (s = r^2) and the undistorted x, y, s."""
-    x, y = xy[..., 0], xy[..., 1]
-    s = x * x + y * y
-    k1, k2, k3, k4, k5, k6 = d[0], d[1], d[4], d[5], d[6], d[7]
-    num = 1.0 + s * (k1 + s * (k2 + s * k3))
-    den = 1.0 + s * (k4 + s * (k5 + s * k6))
-    dnum = k1 + s * (2.0 * k2 + 3.0 * k3 * s)
-    dden = k4 + s * (2.0 * k5 + 3.0 * k6 * s)
-    with np.errstate(divide="ignore", invalid="ignore"):
-        lr = num / den
-        dl = (dnum * den - num * dden) / (den * den)
-    return x, y, s, lr, dl
-
-
-def distort_normalized(xy, dist):
-    """OpenCV's distortion of normalised points (seed eqs. 5-6 extended; calib3d's model).
-
-    x'' = x L + 2 p1 x y + p2 (r^2 + 2 x^2) + s1 r^2 + s2 r^4,
-    y'' = y L + p1 (r^2 + 2 y^2) + 2 p2 x y + s3 r^2 + s4 r^4,
-    L = (1 + k1 r^2 + k2 r^4 + k3 r^6) / (1 + k4 r^2 + k5 r^4 + k6 r^6), then the tilted
-    sensor: (x_d, y_d, 1) ~ :func:`tilt_matrix` (x'', y'', 1).
-
-    Parameters
-    ----------
-    xy : (..., 2) float64, normalised undistorted points
-    dist : 5 to 14 coefficients in OpenCV's order (missing ones zero)
-
-    Returns
-    -------
-    (..., 2) float64, normalised distorted points.
-    """
-    d = _full(dist)
-    p1, p2, s1, s2, s3, s4 = d[2], d[3], d[8], d[9], d[10], d[11]
-    x, y, r2, lr, _ = _lens_terms(xy, d)
-    xd = x * lr + 2.0 * p1 * x * y + p2 * (r2 + 2.0 * x * x) + r2 * (s1 + s2 * r2)
-    yd = y * lr + p1 * (r2 + 2.0 * y * y) + 2.0 * p2 * x * y + r2 * (s3 + s4 * r2)
-    if d[12] or d[13]:
-        H = tilt_matrix(d[12], d[13])
-        w = H[2, 0] * xd + H[2, 1] * yd + H[2, 2]
-        xd, yd = ((H[0, 0] * xd + H[0, 1] * yd + H[0, 2]) / w,
-                  (H[1, 0] * xd + H[1, 1] * yd + H[1, 2]) / w)
-    return np.stack([xd, yd], axis=-1)
-
-
-def distort_jacobian(xy, dist):
-    """d(x_d, y_d)/d(x, y) of :func:`distort_normalized`: (..., 2, 2)."""
-    d = _full(dist)
-    p1, p2, s1, s2, s3, s4 = d[2], d[3], d[8], d[9], d[10], d[11]
-    x, y, r2, lr, dl = _lens_terms(xy, d)
-    px, py = s1 + 2.0 * s2 * r2, s3 + 2.0 * s4 * r2         # d(prism)/d(r^2)
-    jac = np.empty(xy.shape[:-1] + (2, 2))
-    jac[..., 0, 0] = lr + 2.0 * x * x * dl + 2.0 * p1 * y + 6.0 * p2 * x + 2.0 * x * px
-    jac[..., 0, 1] = 2.0 * x * y * dl + 2.0 * p1 * x + 2.0 * p2 * y + 2.0 * y * px
-    jac[..., 1, 0] = 2.0 * x * y * dl + 2.0 * p1 * x + 2.0 * p2 * y + 2.0 * x * py
-    jac[..., 1, 1] = lr + 2.0 * y * y * dl + 6.0 * p1 * y + 2.0 * p2 * x + 2.0 * y * py
-    if d[12] or d[13]:
-        H = tilt_matrix(d[12], d[13])
-        xd = x * lr + 2.0 * p1 * x * y + p2 * (r2 + 2.0 * x * x) + r2 * (s1 + s2 * r2)
-        yd = y * lr + p1 * (r2 + 2.0 * y * y) + 2.0 * p2 * x * y + r2 * (s3 + s4 * r2)
-        w = H[2, 0] * xd + H[2, 1] * yd + H[2, 2]
-        u = (H[0, 0] * xd + H[0, 1] * yd + H[0, 2]) / w
-        v = (H[1, 0] * xd + H[1, 1] * yd + H[1, 2]) / w
-        hj = np.empty(jac.shape)                 # d(u, v)/d(x'', y'') of the homography
-        hj[..., 0, 0] = (H[0, 0] - u * H[2, 0]) / w
-        hj[..., 0, 1] = (H[0, 1] - u * H[2, 1]) / w
-        hj[..., 1, 0] = (H[1, 0] - v * H[2, 0]) / w
-        hj[..., 1, 1] = (H[1, 1] - v * H[2, 1]) / w
-        jac = hj @ jac
-    return jac
-
-
-def fold_radius2(dist):
-    """r^2 of the first fold of the radial part: the smallest positive s = r^2 where
-    d(r L)/dr = 0, i.e. N D + 2 s (N' D - N D') = 0 (L = N / D, the rational factor), or where
-    D = 0 (a pole); inf when there is none. Beyond it the forward model is no longer one-to-one
-    along a ray."""
-    d = _full(dist)
-    N = np.polynomial.Polynomial([1.0, d[0], d[1], d[4]])
-    D = np.polynomial.Polynomial([1.0, d[5], d[6], d[7]])
-    s = np.polynomial.Polynomial([0.0, 1.0])
-    best = np.inf
-    for poly in (N * D + 2 * s * (N.deriv() * D - N * D.deriv()), D):
-        coef = np.trim_zeros(poly.coef, "b")
-        if coef.size < 2:
-            continue
-        roots = np.roots(coef[::-1])
-        real = roots[np.abs(roots.imag) <= 1e-9 * np.maximum(1.0, np.abs(roots.real))].real
-        real = real[real > 0]
-        if real.size:
-            best = min(best, float(real.min()))
-    return best
-
-
-def rodrigues(rvec):
-    """Rotation matrix of a rotation vector (axis * angle, radians): (3,) -> (3, 3)."""
-    v = as_finite_vector(rvec, "rvec", length=3)
-    theta = np.linalg.norm(v)
-    if theta < 1e-300:
-        return np.eye(3)
-    k = v / theta
-    kx = np.array([[0, -k[2], k[1]], [k[2], 0, -k[0]], [-k[1], k[0], 0]])
-    return np.eye(3) + np.sin(theta) * kx + (1 - np.cos(theta)) * (kx @ kx)
-
-
-def rotation_vector(R):
-    """Rotation vector of a rotation matrix (inverse of :func:`rodrigues`), angle in [0, pi].
-
-    theta = atan2(|w| / 2, (tr R - 1) / 2) with w the axial vector of R - R^T; the axis is
-    w / |w| up to pi / 2 and, beyond, the dominant column of k k^T = (sym(R) - cos I) /
-    (1 - cos) (well conditioned near pi), signed by w.
-    """
-    R = np.asarray(R, dtype=np.float64)
-    w = np.array([R[2, 1] - R[1, 2], R[0, 2] - R[2, 0], R[1, 0] - R[0, 1]])
-    s, c = np.linalg.norm(w) / 2.0, (np.trace(R) - 1.0) / 2.0
-    theta = np.arctan2(s, c)
-    if theta < 1e-8:
-        return 0.5 * w
-    if c >= 0:
-        return w * (theta / (2.0 * s))
-    kk = ((R + R.T) / 2.0 - c * np.eye(3)) / (1.0 - c)
-    i = int(np.argmax(np.diag(kk)))
-    axis = kk[:, i] / np.sqrt(kk[i, i])
-    if np.dot(axis, w) < 0:
-        axis = -axis
-    return axis * theta
 
 
 class CameraModel(PinholeModel, _json.JsonModel):
@@ -219,7 +51,7 @@ class CameraModel(PinholeModel, _json.JsonModel):
 
     def __init__(self, K, dist=(), image_size=None):
         self.K = as_camera_matrix(K)
-        self.dist_full, n = _as_dist(dist)
+        self.dist_full, n = as_dist(dist)
         self.dist = self.dist_full[:n].copy()
         self.image_size = None if image_size is None else as_size(image_size, "image_size")
         for arr in (self.K, self.dist, self.dist_full):
@@ -350,7 +182,7 @@ class CameraModel(PinholeModel, _json.JsonModel):
         d = self.dist_full
 
         def g(r):                                    # r L(r^2) and its derivative
-            _, _, s, lr, dl = _lens_terms(np.stack([r, np.zeros_like(r)], axis=-1), d)
+            _, _, s, lr, dl = lens_terms(np.stack([r, np.zeros_like(r)], axis=-1), d)
             return r * lr, lr + 2.0 * s * dl
 
         if np.isfinite(self._fold):

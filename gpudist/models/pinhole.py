@@ -51,7 +51,7 @@ def as_rotation(R, name="R"):
         return None
     R = _matrix(R, name, ((3, 3), (3,)), "a (3, 3) rotation matrix or a (3,) rotation vector")
     if R.shape == (3,):
-        from .camera import rodrigues
+        from .rotations import rodrigues
         R = rodrigues(R)
     if np.abs(R @ R.T - np.eye(3)).max() > 1e-6 or np.linalg.det(R) < 0:
         raise ValueError(f"{name}: expected a rotation (R R^T = I, det R = 1), got "
