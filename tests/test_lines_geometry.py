@@ -15,7 +15,7 @@ def test_corrected_normals_follow_the_differential(model, rng):
     pts = rng.uniform([0, 0], [640, 480], (200, 2))
     ang = rng.uniform(0, 2 * np.pi, 200)
     nrm = np.column_stack([np.cos(ang), np.sin(ang)])
-    u, nc, ok = G.correct_points(model, pts, nrm)
+    u, nc, ok = model.correct(pts, nrm)
     assert ok.all()
     np.testing.assert_allclose(u, model.undistort_points(pts), atol=1e-9)
     t = np.column_stack([-nrm[:, 1], nrm[:, 0]])
@@ -28,7 +28,7 @@ def test_corrected_normals_follow_the_differential(model, rng):
 
 def test_centre_point_is_defined():
     m = RadialModel((10.0, 10.0), [1.0, 0.0, 1e-4])
-    u, nc, ok = G.correct_points(m, [[10.0, 10.0]], [[1.0, 0.0]])
+    u, nc, ok = m.correct([[10.0, 10.0]], [[1.0, 0.0]])
     assert ok.all() and np.allclose(u, [[10, 10]]) and np.allclose(np.abs(nc), [[1, 0]])
 
 

@@ -30,10 +30,7 @@ def unit_model(model):
 def magnification(model, points):
     """Local (tangential) magnification F(r) = g(r) / r of the correction at distorted
     ``points`` (N, 2): L(r) for the polynomial kind, 1 / L(r) for the division kind."""
-    r = np.hypot(*(np.asarray(points, dtype=np.float64) - model.center).T)
-    lr = model.factor(r)
-    with np.errstate(divide="ignore", invalid="ignore"):
-        return lr if model.kind == "polynomial" else 1.0 / lr
+    return model.correction(np.hypot(*(np.asarray(points, dtype=np.float64) - model.center).T))[0]
 
 
 def line_distances(model, lines, source=True):

@@ -158,12 +158,11 @@ class LineDetector:
         grow = self.grow if grow is None else grow
         if len(edges) == 0:
             return [], np.zeros(0, dtype=np.int64)
-        u, nc, ok = geometry.correct_points(model, edges.points, edges.normals)
+        u, nc, ok = model.correct(edges.points, edges.normals)
         c = model.center
         rel = u - c
         # local magnification of the model: distances are compared in distorted pixels
-        r = np.hypot(*(edges.points - c).T)
-        f = model.factor(r) if model.kind == "polynomial" else 1.0 / model.factor(r)
+        f = model.correction(np.hypot(*(edges.points - c).T))[0]
         ok &= np.isfinite(rel).all(axis=1) & np.isfinite(f) & (f > 0)
         if not ok.any():                 # the model is undefined at every edge point
             return [], np.zeros(0, dtype=np.int64)

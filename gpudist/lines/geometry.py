@@ -1,5 +1,5 @@
-"""Host maths of line extraction: correcting edge points and orientations through a radial
-model, scoring Hough strengths, picking the points of each line, merging near-duplicates.
+"""Host maths of line extraction (points are corrected by :meth:`RadialModel.correct`):
+scoring Hough strengths, picking the points of each line, merging near-duplicates.
 
 Plain float64 numpy; no OpenCL (the voting itself is in :mod:`gpudist.lines.hough`).
 """
@@ -11,51 +11,6 @@ from ..models.radial import RadialModel
 def division_model(center, k):
     """The one-parameter division model x_u = c + (x - c) / (1 + k r^2) as a RadialModel."""
     return RadialModel(center=center, coeffs=[1.0, 0.0, float(k)], kind="division")
-
-
-def correct_points(model, points, normals):
-    """Undistort edge points and carry their unit normals through the model's differential.
-
-    For x_u = c + F(r) d, d = x - c, with F = L (polynomial) or 1 / L (division), the tangent
-    t = (-ny, nx) maps to J t = F t + (F'(r) / r) (d . t) d; the corrected normal is J t turned
-    by -90 degrees, normalised.
-
-    Parameters
-    ----------
-    model : RadialModel
-    points, normals : (N, 2) float
-        Distorted positions (pixels) and unit normals.
-
-    Returns
-    -------
-    (N, 2) undistorted points, (N, 2) unit normals, (N,) bool: where the correction is
-    defined (finite, F > 0).
-    """
-    pts = np.asarray(points, dtype=np.float64)
-    nrm = np.asarray(normals, dtype=np.float64)
-    d = pts - model.center
-    r = np.hypot(d[:, 0], d[:, 1])
-    k = model.coeffs
-    lr = np.polynomial.polynomial.polyval(r, k)
-    dl = np.polynomial.polynomial.polyval(r, np.polynomial.polynomial.polyder(k)) \
-        if k.size > 1 else np.zeros_like(r)
-    with np.errstate(divide="ignore", invalid="ignore"):
-        if model.kind == "polynomial":
-            f, df = lr, dl
-        else:
-            f, df = 1.0 / lr, -dl / (lr * lr)
-        # F'(r) / r; at r = 0 the (d . t) d term vanishes whatever its factor
-        dfr = np.where(r > 0, df / np.where(r > 0, r, 1.0), 0.0)
-    t = np.column_stack([-nrm[:, 1], nrm[:, 0]])
-    dt = np.einsum("ij,ij->i", d, t)
-    tc = f[:, None] * t + (dfr * dt)[:, None] * d
-    nc = np.column_stack([tc[:, 1], -tc[:, 0]])
-    norm = np.hypot(nc[:, 0], nc[:, 1])
-    ok = np.isfinite(f) & (f > 0) & np.isfinite(norm) & (norm > 0)
-    with np.errstate(divide="ignore", invalid="ignore"):
-        nc = nc / norm[:, None]
-    u = model.center + f[:, None] * d
-    return u, nc, ok
 
 
 def suppress_peaks(peaks, n_theta, n_rho, radius_bins=(3, 3), limit=None):

@@ -79,16 +79,56 @@ class RadialModel(_json.JsonModel):
         with np.errstate(divide="ignore", invalid="ignore"):
             return rho / lr, (lr - rho * dl) / (lr * lr)
 
-    def undistort_points(self, points):
-        """Distorted pixel points (N, 2) -> undistorted points (N, 2) (closed form)."""
+    def correction(self, r):
+        """F(r) and F'(r) of the correction x_u = c + F(r) (x - c): F = L (polynomial) or
+        1 / L (division), at distorted radii ``r`` (pixels). F is the local magnification of
+        the correction along the circle of radius r."""
+        r = np.asarray(r, dtype=np.float64)
+        k = self.coeffs
+        lr = np.polynomial.polynomial.polyval(r, k)
+        dl = (np.polynomial.polynomial.polyval(r, np.polynomial.polynomial.polyder(k))
+              if k.size > 1 else np.zeros_like(r))
+        if self.kind == "polynomial":
+            return lr, dl
+        with np.errstate(divide="ignore", invalid="ignore"):
+            return 1.0 / lr, -dl / (lr * lr)
+
+    def correct(self, points, normals=None):
+        """Undistort points and, when given, carry their unit normals through the
+        correction's differential.
+
+        For x_u = c + F(r) d, d = x - c, the tangent t = (-ny, nx) maps to
+        J t = F t + (F'(r) / r) (d . t) d; the corrected normal is J t turned by -90 degrees,
+        normalised.
+
+        Returns
+        -------
+        (N, 2) undistorted points and (N,) bool, where the correction is defined (finite,
+        F > 0); with ``normals``: the points, (N, 2) unit normals and the mask.
+        """
         pts = as_points(points)
         d = pts - self.center
         r = np.hypot(d[:, 0], d[:, 1])
-        lr = self.factor(r)
-        if self.kind == "polynomial":
-            return self.center + lr[:, None] * d
+        f, df = self.correction(r)
+        u = self.center + f[:, None] * d
+        ok = np.isfinite(f) & (f > 0)
+        if normals is None:
+            return u, ok
+        nrm = np.asarray(normals, dtype=np.float64)
         with np.errstate(divide="ignore", invalid="ignore"):
-            return self.center + d / lr[:, None]
+            # F'(r) / r; at r = 0 the (d . t) d term vanishes whatever its factor
+            dfr = np.where(r > 0, df / np.where(r > 0, r, 1.0), 0.0)
+        t = np.column_stack([-nrm[:, 1], nrm[:, 0]])
+        tc = f[:, None] * t + (dfr * np.einsum("ij,ij->i", d, t))[:, None] * d
+        nc = np.column_stack([tc[:, 1], -tc[:, 0]])
+        norm = np.hypot(nc[:, 0], nc[:, 1])
+        ok &= np.isfinite(norm) & (norm > 0)
+        with np.errstate(divide="ignore", invalid="ignore"):
+            return u, nc / norm[:, None], ok
+
+    def undistort_points(self, points):
+        """Distorted pixel points (N, 2) -> undistorted points (N, 2) (closed form)."""
+        return self.correct(points)[0]
 
     def distort_points(self, points):
         """Undistorted pixel points (N, 2) -> distorted points (N, 2) through the inverse
