@@ -107,10 +107,16 @@ def convert(model, to, size=None, samples=48):
 
     Examples
     --------
-    >>> fe = FisheyeModel([[600, 0, 639.5], [0, 600, 359.5], [0, 0, 1]], [0.02, -0.01, 0, 0])
+    A narrow fisheye (52 degrees across the diagonal) is a Brown-Conrady camera to a fraction
+    of a pixel; a 100-degree one is not (the fitted camera folds before the corners: inf):
+
+    >>> fe = FisheyeModel([[1500, 0, 639.5], [0, 1500, 359.5], [0, 0, 1]], [0.02, -0.01, 0, 0])
     >>> res = convert(fe, "camera", size=(1280, 720))
-    >>> res.max_error < 1.0
+    >>> res.max_error < 0.5
     True
+    >>> wide = FisheyeModel([[600, 0, 639.5], [0, 600, 359.5], [0, 0, 1]], [0.02, -0.01, 0, 0])
+    >>> convert(wide, "camera", size=(1280, 720)).max_error
+    inf
     """
     choice(to, "to", TARGETS)
     size = as_size(size if size is not None else getattr(model, "image_size", None) or
