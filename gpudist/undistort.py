@@ -13,15 +13,17 @@ import pyopencl.cltypes as cltypes
 
 from ._checks import as_size, choice
 from .cl.engine import Engine, round_up
-from .framing import OUTPUT_MODES, far_radius, output_grid
+from .framing import OUTPUT_MODES, output_grid
+from .maps.camera import build_camera_map, camera_grid
 from .maps.fisheye import build_fisheye_map
 from .maps.lensfun import build_lensfun_map
+from .maps.radial import build_radial_map
 from .models.camera import CameraModel
 from .models.checks import check_evaluable, check_model_size
 from .models.fisheye import FisheyeModel
 from .models.lensfun import LensfunModel
-from .models.pinhole import PinholeModel, as_camera_matrix, as_projection, as_rotation
-from .models.radial import LAMBDA_MAX, RadialModel
+from .models.pinhole import PinholeModel, as_projection, as_rotation
+from .models.radial import RadialModel
 
 INTERPOLATIONS = ("nearest", "linear", "cubic")
 _INTERP_CODE = {"nearest": 0, "linear": 1, "cubic": 2}
@@ -35,89 +37,20 @@ WEIGHT_BITS = 15
 PIX_PER_WI_U8 = 1
 PIX_PER_WI = 4
 LOCAL_X = 64
-#: radii in the table that guides the per-pixel root solve of the radial map, and the pixels of
-#: a row each work-item of its full-selection pass scans
-RADIUS_TABLE_SIZE = 4096
-FULL_SPAN = 64
 #: largest frame: element indices (pixels x 4 channels) stay below 2^31 in the kernels
 MAX_PIXELS = (2**31 - 1) // 4
 
 
 def _map_builders():
     """Model type -> function(undistorter, origin, step) that fills ``_map_buf``."""
-    return {RadialModel: _build_radial_map, CameraModel: _build_camera_map,
+    return {RadialModel: build_radial_map, CameraModel: build_camera_map,
             FisheyeModel: _build_fisheye_map, LensfunModel: _build_lensfun_map}
-
-
-def _build_radial_map(u, origin, step):
-    """Per-pixel inverse of the radial model (kernels/radial_map.cl): a table of the selected
-    roots first (in the radius, or in its square for an even model), then every pixel solves
-    its own root guided by it, and the pixels it cannot take run the full selection."""
-    model = u.model
-    defines = dict(NCOEF=model.coeffs.size, MODEL_KIND=0 if model.kind == "polynomial" else 1)
-    even = not np.any(model.coeffs[1::2])
-    k_buf = u.to_device(model.coeffs.astype(np.float64))
-    iv = np.ascontiguousarray(model.monotone_intervals(), dtype=np.float64)
-    iv_buf = u.to_device(iv)
-    w, h = u.out_size
-    r_max = max(far_radius(model.center, (w, h), origin, step), 1.0)
-    if not r_max < 1e12:
-        raise ValueError(f"model: the output grid reaches {r_max:.3g} px from the distortion "
-                         "centre; expected a centre within 1e12 px of the image")
-    n = RADIUS_TABLE_SIZE
-    # table spacing: in rh, or in rh^2 for an even model (covering the farthest corner)
-    dr = (r_max ** 2 if even else r_max) * (1 + 1e-9) / (n - 2)
-    table, which, cells = u.empty(n * 16), u.empty(n * 4), u.empty(n * 4)
-    common = (k_buf, iv_buf, np.int32(iv.shape[0]), np.float64(LAMBDA_MAX))
-    suffix = "_even" if even else ""
-    u.run(u.kernel("radial_map.cl", "radial_table" + suffix, **defines), (round_up(n, 64),),
-          (64,), table, which, np.int32(n), np.float64(dr), *common, label="radial_table")
-    u.run(u.kernel("radial_map.cl", "radial_table_cells"), (round_up(n, 64),), (64,),
-          which, cells, np.int32(n), label="radial_table_cells")
-    slow = u.empty(w * h)
-    geometry = (np.int32(w), np.int32(h), cltypes.make_double2(*origin), np.float64(step),
-                cltypes.make_double2(*model.center), k_buf)
-    u.run(u.kernel("radial_map.cl", "radial_map" + suffix, **defines),
-          (round_up(w, 64), h), (64, 1), u._map_buf, slow, *geometry, table, cells,
-          np.int32(n), np.float64(dr), np.float64(1.0 / dr), label="radial_map")
-    u.run(u.kernel("radial_map.cl", "radial_map_full", FULL_SPAN=FULL_SPAN, **defines),
-          (round_up(-(-w // FULL_SPAN), 8), h), (8, 1), u._map_buf, slow, *geometry, iv_buf,
-          np.int32(iv.shape[0]), np.float64(LAMBDA_MAX), label="radial_map_full")
 
 
 def _grid_builders():
     """Model type -> function(undistorter) returning its (origin, step), for the models that
     frame their output themselves; the others use :func:`gpudist.framing.output_grid`."""
-    return {PinholeModel: _camera_grid}
-
-
-def _camera_grid(u):
-    """A camera's output: P's left 3x3 block or the new camera matrix N given, else that of
-    the output mode (:meth:`PinholeModel.output_camera_matrix`, seen through R), kept in
-    ``u.new_camera_matrix``."""
-    if u.P is not None:
-        if u._given_matrix is not None:
-            raise ValueError("P: expected either P or new_camera_matrix, got both")
-        u.new_camera_matrix = u.P
-    elif u._given_matrix is not None:
-        u.new_camera_matrix = as_camera_matrix(u._given_matrix, "new_camera_matrix")
-    else:
-        u.new_camera_matrix = u.model.output_camera_matrix(u.size, u.output, u.out_size, u.R)
-    return u.model.grid_of(u.new_camera_matrix)
-
-
-def _build_camera_map(u, origin, step):
-    """The forward pinhole camera with OpenCV's distortion per output pixel, through
-    (N R)^-1 (kernels/camera_map.cl; DIST_TERMS: the terms the model uses)."""
-    m = u.model
-    NR = u.new_camera_matrix if u.R is None else u.new_camera_matrix @ u.R
-    tilt = np.eye(3) if m.tilt is None else m.tilt
-    prm = np.concatenate([np.linalg.inv(NR).ravel(), [m.fx, m.skew, m.cx, m.fy, m.cy],
-                          m.dist_full, tilt.ravel()]).astype(np.float64)
-    kernel = u.kernel("camera_map.cl", "camera_map", DIST_TERMS=m.dist.size)
-    w, h = u.out_size
-    u.run(kernel, (round_up(w, 16), round_up(h, 4)), (16, 4), u._map_buf, np.int32(w),
-          np.int32(h), u.to_device(prm), np.float64(m.fold_radius2), label="camera_map")
+    return {PinholeModel: camera_grid}
 
 
 def _build_fisheye_map(u, origin, step):

@@ -1,5 +1,5 @@
 /* planes.cl -- plane-wise resampling of planar / semi-planar video frames (YUV) through
- * resident maps, with maps scaled for the subsampled chroma planes.
+ * resident maps (a subsampled plane's own map: kernels/plane_map.cl, scale_map).
  *
  * Design: every source plane lives on the device inside a border of PAD pixels on each side
  * (PAD rows above and below, PAD pixels left and right), preset once to the plane's fill value;
@@ -26,7 +26,6 @@
  *   WIDE_TAPS  1: fetch the two horizontal taps of a row with one 32/64-bit load (CPU devices,
  *              where an unaligned load is legal: PoCL then emits vector gathers)  (default 0)
  * Kernels:
- *   scale_map          map of a subsampled plane from the luma map (chroma siting offsets)
  *   pack_plane_map     fixed-point map addressing a padded plane (for remap_plane)
  *   pad_plane_map      float map in padded-plane coordinates, clamped (for remap_plane_cubic)
  *   remap_plane        nearest / linear on the packed map, integer arithmetic; exact: the
@@ -67,41 +66,6 @@
 #define ONE (1 << FRAC_BITS)
 #define SHIFT (2 * FRAC_BITS)
 #define HALF (1 << (SHIFT - 1))
-
-/* Map of a subsampled plane (docs/conventions.md, "Chroma siting"). Chroma sample (i, j) sits
- * at luma position (sx i + ox, sy j + oy); its source is the luma map there (bilinear in the
- * luma map, linear extrapolation past the last row/column, a zero-weight neighbour ignored so
- * that co-sited samples read the luma entry itself), taken back to chroma coordinates:
- * ((X - ox) / sx, (Y - oy) / sy). NaN where a contributing luma entry is NaN.
- * Arguments:
- *   lmap           float2 luma map, w_l * h_l, row-major
- *   cmap           out, float2 map of the plane, w_c * h_c, row-major
- *   sub            (sx, sy) subsampling factors (1 or 2)
- *   off            (ox, oy) siting offset of chroma sample (0, 0), luma pixels
- */
-inline float2 lerp_map(const float2 a, const float2 b, const float t)
-{
-    return (t == 0.0f) ? a : a + t * (b - a);
-}
-
-__kernel void scale_map(__global const float2 *lmap, const int w_l, const int h_l,
-                        __global float2 *cmap, const int w_c, const int h_c,
-                        const int2 sub, const float2 off)
-{
-    const int i = get_global_id(0), j = get_global_id(1);
-    if (i >= w_c || j >= h_c)
-        return;
-    const float px = (float)(sub.x * i) + off.x, py = (float)(sub.y * j) + off.y;
-    const int x0 = clamp((int)floor(px), 0, max(w_l - 2, 0));
-    const int y0 = clamp((int)floor(py), 0, max(h_l - 2, 0));
-    const int x1 = min(x0 + 1, w_l - 1), y1 = min(y0 + 1, h_l - 1);
-    const float tx = (x1 == x0) ? 0.0f : px - (float)x0;
-    const float ty = (y1 == y0) ? 0.0f : py - (float)y0;
-    const float2 top = lerp_map(lmap[y0 * w_l + x0], lmap[y0 * w_l + x1], tx);
-    const float2 bot = lerp_map(lmap[y1 * w_l + x0], lmap[y1 * w_l + x1], tx);
-    const float2 s = lerp_map(top, bot, ty);
-    cmap[j * w_c + i] = (float2)((s.x - off.x) / (float)sub.x, (s.y - off.y) / (float)sub.y);
-}
 
 /* Map entry of grid cell (x, y); cells beyond the (w_out, h_out) map and non-finite entries
  * are bad (*bad = true). */

@@ -1,7 +1,7 @@
 """PlaneEngine: undistort planar YUV (and planar RGB) video frames plane by plane on the device.
 
 It takes an :class:`~gpudist.Undistorter` (its luma map stays on the device), builds the map of
-every subsampled plane from it on the device (kernels/planes.cl, scale_map), packs one map per
+every subsampled plane from it on the device (kernels/plane_map.cl, scale_map), packs one map per
 plane geometry, and resamples frames held in reused, padded device planes (double buffers).
 """
 import numpy as np
@@ -139,7 +139,7 @@ class PlaneEngine:
         u = self.undistorter
         wo, ho = self.out_size
         cw, ch = g.out_size
-        kmap = self._k("scale_map")
+        kmap = self.undistorter.kernel("plane_map.cl", "scale_map")
         if g.shift == (0, 0):
             g.map_float = u._map_buf
         else:

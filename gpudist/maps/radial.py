@@ -1,0 +1,48 @@
+"""The map of a RadialModel on the device (kernels/radial_map.cl): the per-pixel inverse of the
+radial model, guided by a table of the selected roots over the radii of the output grid."""
+import numpy as np
+import pyopencl.cltypes as cltypes
+
+from ..cl.engine import round_up
+from ..framing import far_radius
+from ..models.radial import LAMBDA_MAX
+
+#: radii in the table that guides the per-pixel root solve of the radial map, and the pixels of
+#: a row each work-item of its full-selection pass scans
+RADIUS_TABLE_SIZE = 4096
+FULL_SPAN = 64
+
+def build_radial_map(u, origin, step):
+    """Per-pixel inverse of the radial model (kernels/radial_map.cl): a table of the selected
+    roots first (in the radius, or in its square for an even model), then every pixel solves
+    its own root guided by it, and the pixels it cannot take run the full selection."""
+    model = u.model
+    defines = dict(NCOEF=model.coeffs.size, MODEL_KIND=0 if model.kind == "polynomial" else 1)
+    even = not np.any(model.coeffs[1::2])
+    k_buf = u.to_device(model.coeffs.astype(np.float64))
+    iv = np.ascontiguousarray(model.monotone_intervals(), dtype=np.float64)
+    iv_buf = u.to_device(iv)
+    w, h = u.out_size
+    r_max = max(far_radius(model.center, (w, h), origin, step), 1.0)
+    if not r_max < 1e12:
+        raise ValueError(f"model: the output grid reaches {r_max:.3g} px from the distortion "
+                         "centre; expected a centre within 1e12 px of the image")
+    n = RADIUS_TABLE_SIZE
+    # table spacing: in rh, or in rh^2 for an even model (covering the farthest corner)
+    dr = (r_max ** 2 if even else r_max) * (1 + 1e-9) / (n - 2)
+    table, which, cells = u.empty(n * 16), u.empty(n * 4), u.empty(n * 4)
+    common = (k_buf, iv_buf, np.int32(iv.shape[0]), np.float64(LAMBDA_MAX))
+    suffix = "_even" if even else ""
+    u.run(u.kernel("radial_map.cl", "radial_table" + suffix, **defines), (round_up(n, 64),),
+          (64,), table, which, np.int32(n), np.float64(dr), *common, label="radial_table")
+    u.run(u.kernel("radial_map.cl", "radial_table_cells"), (round_up(n, 64),), (64,),
+          which, cells, np.int32(n), label="radial_table_cells")
+    slow = u.empty(w * h)
+    geometry = (np.int32(w), np.int32(h), cltypes.make_double2(*origin), np.float64(step),
+                cltypes.make_double2(*model.center), k_buf)
+    u.run(u.kernel("radial_map.cl", "radial_map" + suffix, **defines),
+          (round_up(w, 64), h), (64, 1), u._map_buf, slow, *geometry, table, cells,
+          np.int32(n), np.float64(dr), np.float64(1.0 / dr), label="radial_map")
+    u.run(u.kernel("radial_map.cl", "radial_map_full", FULL_SPAN=FULL_SPAN, **defines),
+          (round_up(-(-w // FULL_SPAN), 8), h), (8, 1), u._map_buf, slow, *geometry, iv_buf,
+          np.int32(iv.shape[0]), np.float64(LAMBDA_MAX), label="radial_map_full")
