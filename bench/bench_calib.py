@@ -79,8 +79,8 @@ def main():
         assert np.nanmax(np.abs(u.map[..., 0] - m1)) < 1e-3
 
         def build():
-            from gpudist.maps.camera import build_camera_map
-            build_camera_map(u, u.origin, u.step)
+            from gpudist.maps import camera
+            camera.build(u.distortion_map)
             u.finish()
 
         med = medians(interleaved({

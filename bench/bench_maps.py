@@ -18,9 +18,9 @@ D14 = np.array([-0.3, 0.1, 0.001, -0.002, 0.01, 0.02, 0.01, 0.003, 0.001, -0.002
 
 
 def _ours(u, builder):
-    """The map build of Undistorter ``u`` again, synchronised."""
+    """The map build of Undistorter ``u`` again (its builder module), synchronised."""
     def run():
-        builder(u, u.origin, u.step)
+        builder.build(u.distortion_map)
         u.queue.finish()
     return run
 
@@ -66,7 +66,7 @@ def main():
     args = ap.parse_args()
     import cv2
     import gpudist
-    from gpudist.undistort import _map_builders
+    from gpudist.maps.builders import builder_for
     cv2.setNumThreads(args.threads)
     results = {"env": None, "threads": args.threads, "cases": {}}
     for name in args.sizes.split(","):
@@ -81,7 +81,7 @@ def main():
             limit = 0.01 if family.startswith("lensfun") else 1e-3
             if not err < (0.6 if family.startswith("lensfun") else limit):
                 raise SystemExit(f"{family} {name}: maps differ by {err} px")
-            builder = next(b for t, b in _map_builders().items() if isinstance(model, t))
+            builder = builder_for(model)
             med = medians(interleaved({"gpudist": _ours(u, builder), "peer": peer},
                                       repeats=args.repeats))
             report(f"{family} map build, {name} ({size[0]}x{size[1]}); max |diff| {err:.2g} px",

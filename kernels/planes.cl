@@ -35,6 +35,8 @@
  * Convention: pixel (0, 0) is the centre of the top-left pixel of a plane; a plane's rows are
  * contiguous; strides below are in elements (PIXEL_T), offsets in elements.
  */
+#include "resample.clh"
+
 #ifndef PIXEL_T
 #define PIXEL_T uchar
 #endif
@@ -219,11 +221,8 @@ __kernel void remap_plane(__global const PIXEL_T *src0, __global const PIXEL_T *
 #endif
 }
 
-/* Keys' cubic convolution weights, a = -0.5, for the taps at distances t+1, t, 1-t, 2-t
- * (|d| <= 1: 1.5|d|^3 - 2.5|d|^2 + 1; 1 < |d| < 2: -0.5|d|^3 + 2.5|d|^2 - 4|d| + 2). Scalar
- * code only in this kernel: vector types and library calls keep PoCL from vectorising it. */
-#define KEYS_NEAR(d) ((1.5f * (d) - 2.5f) * (d) * (d) + 1.0f)
-#define KEYS_FAR(d) (((-0.5f * (d) + 2.5f) * (d) - 4.0f) * (d) + 2.0f)
+/* Keys' cubic convolution weights: KEYS_NEAR, KEYS_FAR of resample.clh. Scalar code only in
+ * this kernel: vector types and library calls keep PoCL from vectorising it. */
 #define PIXEL_MAX ((float)((1 << PIXEL_BITS) - 1))
 
 #if WIDE_TAPS

@@ -20,6 +20,8 @@
  * Convention: pixel (0, 0) is the centre of the top-left pixel; rows are contiguous, row
  * stride = w * CHANNELS elements.
  */
+#include "resample.clh"
+
 #ifndef CHANNELS
 #define CHANNELS 1
 #endif
@@ -38,9 +40,6 @@
 #ifndef PIX_PER_WI
 #define PIX_PER_WI 1
 #endif
-
-#define CONVERT_SAT_(T) convert_##T##_sat_rte
-#define CONVERT_SAT(T) CONVERT_SAT_(T)
 
 #define ONE (1 << WEIGHT_BITS)
 #define HALF (1 << (WEIGHT_BITS - 1))
@@ -137,15 +136,10 @@ __kernel void remap_u8_linear(__global const uchar *src, const int w_src, const 
 }
 
 #if INTERP == 2
-/* Keys' cubic convolution weights, a = -0.5 (Catmull-Rom), for taps at t+1, t, 1-t, 2-t. */
+/* Keys' cubic convolution weights (resample.clh) for the taps at t+1, t, 1-t, 2-t. */
 inline float4 cubic_weights(const float t)
 {
-    const float a = -0.5f;
-    const float t1 = t + 1.0f, t2 = 1.0f - t, t3 = 2.0f - t;
-    return (float4)(((a * t1 - 5.0f * a) * t1 + 8.0f * a) * t1 - 4.0f * a,
-                    ((a + 2.0f) * t - (a + 3.0f)) * t * t + 1.0f,
-                    ((a + 2.0f) * t2 - (a + 3.0f)) * t2 * t2 + 1.0f,
-                    ((a * t3 - 5.0f * a) * t3 + 8.0f * a) * t3 - 4.0f * a);
+    return (float4)(KEYS_FAR(t + 1.0f), KEYS_NEAR(t), KEYS_NEAR(1.0f - t), KEYS_FAR(2.0f - t));
 }
 #endif
 

@@ -246,7 +246,7 @@ def test_nearest_rounds_like_the_reference(device):
     m = np.full((SIZE[1], SIZE[0], 2), 5.0, np.float32)
     m[0, 0] = (np.float32(0.49999997), 5.0)
     m[0, 1] = (np.float32(0.5), 5.0)
-    cl.enqueue_copy(u.queue, u._map_buf, m)
+    cl.enqueue_copy(u.queue, u.distortion_map.buffer, m)
     out = u(frame)
     expect = ref.remap(frame, m.astype(np.float64), "nearest", 0)
     assert out[0, 0] == expect[0, 0] == 10.0 and out[0, 1] == expect[0, 1] == 20.0
@@ -382,7 +382,7 @@ def test_concurrent_calls_through_staging_buffers_return_their_own_frame(four_fr
                                                                            monkeypatch):
     """The path every discrete GPU takes (host_unified_memory false)."""
     u, frames, expect = four_frames
-    monkeypatch.setattr(u, "_zero_copy", False)
+    monkeypatch.setattr(u.resampler, "zero_copy", False)
     wrong = _hammer(u, frames, expect)
     assert not wrong, f"{len(wrong)} of {4 * 60} concurrent calls returned wrong pixels"
 

@@ -40,16 +40,26 @@ class Engine:
     profile : bool
         Record the duration of every kernel run through :meth:`run` in ``self.events`` (kept
         until cleared: meant for measuring, not for long runs).
+    like : Engine or None
+        Work beside this engine: its device, context, queue and profile record (one in-order
+        queue: what it enqueued is done before what this engine enqueues). A profiling engine
+        beside a non-profiling one gets its own queue. ``device`` is then ignored.
     """
 
-    def __init__(self, device=None, profile=False):
-        self.device_info, self.context = default_context(device)
+    def __init__(self, device=None, profile=False, like=None):
+        if like is None:
+            self.device_info, self.context = default_context(device)
+        else:
+            self.device_info, self.context = like.device_info, like.context
         self.device = self.device_info.device
+        self.has_fp64 = self.device_info.fp64
+        if like is not None and (like.profile or not profile):
+            self.queue, self.profile, self.events = like.queue, like.profile, like.events
+            return
         props = cl.command_queue_properties.PROFILING_ENABLE if profile else 0
         self.queue = cl.CommandQueue(self.context, properties=props)
         self.profile = bool(profile)
         self.events = []
-        self.has_fp64 = self.device_info.fp64
 
     # -- programs ---------------------------------------------------------------------------
     def program(self, name, **defines):

@@ -6,30 +6,36 @@ from ..cl.engine import round_up
 from ..models.pinhole import as_camera_matrix
 
 
-def camera_grid(u):
-    """A camera's output: P's left 3x3 block or the new camera matrix N given, else that of
-    the output mode (:meth:`PinholeModel.output_camera_matrix`, seen through R), kept in
+def grid(u):
+    """A camera's output grid (origin, step) on the DistortionMap ``u``: P's left 3x3 block or
+    the new camera matrix N given, else that of the output mode
+    (:meth:`PinholeModel.output_camera_matrix`, seen through R), kept in
     ``u.new_camera_matrix``."""
     if u.P is not None:
-        if u._given_matrix is not None:
+        if u.given_camera_matrix is not None:
             raise ValueError("P: expected either P or new_camera_matrix, got both")
         u.new_camera_matrix = u.P
-    elif u._given_matrix is not None:
-        u.new_camera_matrix = as_camera_matrix(u._given_matrix, "new_camera_matrix")
+    elif u.given_camera_matrix is not None:
+        u.new_camera_matrix = as_camera_matrix(u.given_camera_matrix, "new_camera_matrix")
     else:
         u.new_camera_matrix = u.model.output_camera_matrix(u.size, u.output, u.out_size, u.R)
     return u.model.grid_of(u.new_camera_matrix)
 
 
-def build_camera_map(u, origin, step):
-    """The forward pinhole camera with OpenCV's distortion per output pixel, through
-    (N R)^-1 (kernels/camera_map.cl; DIST_TERMS: the terms the model uses)."""
+def cl_defines(model):
+    """The build options of kernels/camera_map.cl for ``model``: the terms it uses."""
+    return dict(DIST_TERMS=model.dist.size)
+
+
+def build(u):
+    """Fill the DistortionMap ``u``: the forward pinhole camera with OpenCV's distortion per
+    output pixel, through (N R)^-1 (kernels/camera_map.cl)."""
     m = u.model
     NR = u.new_camera_matrix if u.R is None else u.new_camera_matrix @ u.R
     tilt = np.eye(3) if m.tilt is None else m.tilt
     prm = np.concatenate([np.linalg.inv(NR).ravel(), [m.fx, m.skew, m.cx, m.fy, m.cy],
                           m.dist_full, tilt.ravel()]).astype(np.float64)
-    kernel = u.kernel("camera_map.cl", "camera_map", DIST_TERMS=m.dist.size)
+    kernel = u.kernel("camera_map.cl", "camera_map", **cl_defines(m))
     w, h = u.out_size
-    u.run(kernel, (round_up(w, 16), round_up(h, 4)), (16, 4), u._map_buf, np.int32(w),
+    u.run(kernel, (round_up(w, 16), round_up(h, 4)), (16, 4), u.buffer, np.int32(w),
           np.int32(h), u.to_device(prm), np.float64(m.fold_radius2), label="camera_map")

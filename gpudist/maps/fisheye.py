@@ -3,6 +3,7 @@ pixel, with a rectification R and a new projection N (cv::fisheye::initUndistort
 import numpy as np
 
 from ..cl.engine import round_up
+from . import camera
 
 
 def fisheye_parameters(model, N, R=None):
@@ -13,11 +14,16 @@ def fisheye_parameters(model, N, R=None):
                            model.D]).astype(np.float64)
 
 
-def build_fisheye_map(engine, map_buf, model, N, R, out_size):
-    """Fill ``map_buf`` (w * h float2) with the source of every output pixel of the (w, h)
-    grid of camera matrix ``N`` seen through rotation ``R`` (None: identity)."""
-    w, h = out_size
-    kernel = engine.kernel("fisheye_map.cl", "fisheye_map")
-    engine.run(kernel, (round_up(w, 16), round_up(h, 4)), (16, 4), map_buf, np.int32(w),
-               np.int32(h), engine.to_device(fisheye_parameters(model, N, R)),
-               np.float64(model.theta_max), label="fisheye_map")
+def grid(u):
+    """The output grid of a pinhole camera (:func:`gpudist.maps.camera.grid`)."""
+    return camera.grid(u)
+
+
+def build(u):
+    """Fill the DistortionMap ``u`` with the source of every output pixel of its (w, h) grid
+    of camera matrix ``u.new_camera_matrix`` seen through rotation ``u.R`` (None: identity)."""
+    w, h = u.out_size
+    kernel = u.kernel("fisheye_map.cl", "fisheye_map")
+    prm = fisheye_parameters(u.model, u.new_camera_matrix, u.R)
+    u.run(kernel, (round_up(w, 16), round_up(h, 4)), (16, 4), u.buffer, np.int32(w),
+          np.int32(h), u.to_device(prm), np.float64(u.model.theta_max), label="fisheye_map")

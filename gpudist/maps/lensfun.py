@@ -9,15 +9,16 @@ from ..cl.engine import round_up
 KIND_CODES = {"poly3": 0, "poly5": 1, "ptlens": 2}
 
 
-def build_lensfun_map(engine, map_buf, model, origin, step, out_size):
-    """Fill ``map_buf`` (w * h float2) with the source of every output pixel of the (w, h)
-    grid 'pixel p shows the undistorted point origin + step p'."""
-    w, h = out_size
+def build(u):
+    """Fill the DistortionMap ``u`` with the source of every output pixel of its (w, h) grid
+    'pixel p shows the undistorted point origin + step p'."""
+    model, origin, step = u.model, u.origin, u.step
+    w, h = u.out_size
     terms = np.zeros(4)
     terms[:model.terms.size] = model.terms
     ru_max = model.max_radius / model.scale
-    kernel = engine.kernel("lensfun_map.cl", "lensfun_map", LENSFUN_KIND=KIND_CODES[model.kind])
-    engine.run(kernel, (round_up(w, 16), round_up(h, 4)), (16, 4), map_buf, np.int32(w),
-               np.int32(h), cltypes.make_double2(*origin), np.float64(step),
-               cltypes.make_double2(*model.center), np.float64(1.0 / model.scale),
-               cltypes.make_double4(*terms), np.float64(ru_max), label="lensfun_map")
+    kernel = u.kernel("lensfun_map.cl", "lensfun_map", LENSFUN_KIND=KIND_CODES[model.kind])
+    u.run(kernel, (round_up(w, 16), round_up(h, 4)), (16, 4), u.buffer, np.int32(w),
+          np.int32(h), cltypes.make_double2(*origin), np.float64(step),
+          cltypes.make_double2(*model.center), np.float64(1.0 / model.scale),
+          cltypes.make_double4(*terms), np.float64(ru_max), label="lensfun_map")

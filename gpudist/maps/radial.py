@@ -12,12 +12,19 @@ from ..models.radial import LAMBDA_MAX
 RADIUS_TABLE_SIZE = 4096
 FULL_SPAN = 64
 
-def build_radial_map(u, origin, step):
+
+def cl_defines(model):
+    """The build options of kernels/radial_map.cl for ``model``: its structure."""
+    return dict(NCOEF=model.coeffs.size, MODEL_KIND=0 if model.kind == "polynomial" else 1)
+
+
+def build(u):
     """Per-pixel inverse of the radial model (kernels/radial_map.cl): a table of the selected
     roots first (in the radius, or in its square for an even model), then every pixel solves
-    its own root guided by it, and the pixels it cannot take run the full selection."""
-    model = u.model
-    defines = dict(NCOEF=model.coeffs.size, MODEL_KIND=0 if model.kind == "polynomial" else 1)
+    its own root guided by it, and the pixels it cannot take run the full selection. ``u``: the
+    DistortionMap to fill (its model, output grid and buffer)."""
+    model, origin, step = u.model, u.origin, u.step
+    defines = cl_defines(model)
     even = not np.any(model.coeffs[1::2])
     k_buf = u.to_device(model.coeffs.astype(np.float64))
     iv = np.ascontiguousarray(model.monotone_intervals(), dtype=np.float64)
@@ -41,8 +48,8 @@ def build_radial_map(u, origin, step):
     geometry = (np.int32(w), np.int32(h), cltypes.make_double2(*origin), np.float64(step),
                 cltypes.make_double2(*model.center), k_buf)
     u.run(u.kernel("radial_map.cl", "radial_map" + suffix, **defines),
-          (round_up(w, 64), h), (64, 1), u._map_buf, slow, *geometry, table, cells,
+          (round_up(w, 64), h), (64, 1), u.buffer, slow, *geometry, table, cells,
           np.int32(n), np.float64(dr), np.float64(1.0 / dr), label="radial_map")
     u.run(u.kernel("radial_map.cl", "radial_map_full", FULL_SPAN=FULL_SPAN, **defines),
-          (round_up(-(-w // FULL_SPAN), 8), h), (8, 1), u._map_buf, slow, *geometry, iv_buf,
+          (round_up(-(-w // FULL_SPAN), 8), h), (8, 1), u.buffer, slow, *geometry, iv_buf,
           np.int32(iv.shape[0]), np.float64(LAMBDA_MAX), label="radial_map_full")

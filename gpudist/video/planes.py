@@ -1,16 +1,17 @@
 """PlaneEngine: undistort planar YUV (and planar RGB) video frames plane by plane on the device.
 
-It takes an :class:`~gpudist.Undistorter` (its luma map stays on the device), builds the map of
-every subsampled plane from it on the device (kernels/plane_map.cl, scale_map), packs one map per
-plane geometry, and resamples frames held in reused, padded device planes (double buffers).
+It takes a :class:`~gpudist.maps.DistortionMap` (or an :class:`~gpudist.Undistorter`, for its
+map, interpolation and fill), asks it for the map of every plane geometry
+(:meth:`DistortionMap.plane`), packs one map per geometry (kernels/planes.cl), and resamples
+frames held in reused, padded device planes (double buffers).
 """
 import numpy as np
 import pyopencl as cl
-import pyopencl.cltypes as cltypes
 
 from .._checks import choice
 from .._optional import require
-from ..cl.engine import round_up
+from ..cl.engine import Engine, round_up
+from ..resample import INTERPOLATIONS, check_fill
 from .formats import SITINGS, fill_values, layout, siting_offset
 
 #: border of the padded device planes, pixels (the cubic kernel reads up to 3 beyond a
@@ -37,8 +38,8 @@ class _Geometry:
         self.kernel = None
 
 
-class PlaneEngine:
-    """Plane-wise resampling of video frames of one pixel format through an Undistorter's map.
+class PlaneEngine(Engine):
+    """Plane-wise resampling of video frames of one pixel format through a distortion map.
 
     >>> u = Undistorter(model, size=(1920, 1080))               # doctest: +SKIP
     >>> eng = PlaneEngine(u, "yuv420p")
@@ -46,9 +47,9 @@ class PlaneEngine:
 
     Parameters
     ----------
-    undistorter : Undistorter
-        Gives the luma map (``_map_buf``, float2 per output pixel), sizes, interpolation,
-        fill (an RGB colour on the 8-bit scale, or one grey level) and the context.
+    source : DistortionMap or Undistorter
+        The map (the luma plane's; sizes, context); an Undistorter gives its map, and its
+        interpolation and fill in place of the arguments below.
     pix_fmt : str
         One of :data:`gpudist.video.formats.LAYOUTS` (yuv420p, nv12, yuv444p, 10-bit, gray,
         planar RGB, ...).
@@ -63,41 +64,47 @@ class PlaneEngine:
         Own queue with profiling: :meth:`stage_seconds` then reports device time per stage.
     zero_copy : bool or None
         Write results into the output frames in place (None: on host-unified devices).
+    interpolation : {"nearest", "linear", "cubic"}
+        With a DistortionMap: the resampling.
+    fill : float or sequence of floats
+        With a DistortionMap: an RGB colour on the 8-bit scale, or one grey level.
 
     One thread submits (the pipeline's feeding thread): the slots rotate and the cached
     kernels take their arguments per call, so concurrent :meth:`submit` calls would mix
     frames.
     """
 
-    def __init__(self, undistorter, pix_fmt, chroma_siting=None, colorspace=None,
-                 color_range=None, slots=2, profile=False, zero_copy=None):
-        u = undistorter
-        self.undistorter = u
+    def __init__(self, source, pix_fmt, chroma_siting=None, colorspace=None,
+                 color_range=None, slots=2, profile=False, zero_copy=None,
+                 interpolation="linear", fill=0):
+        dmap = getattr(source, "distortion_map", source)
+        if source is not dmap:                           # an Undistorter: its settings
+            interpolation, fill = source.interpolation, source.fill
+        self.distortion_map = dmap
         self.layout = layout(pix_fmt)
         self.pix_fmt = pix_fmt
         self.siting = self.layout.siting if chroma_siting is None else choice(
             chroma_siting, "chroma_siting", SITINGS)
         if not (isinstance(slots, int) and slots >= 1):
             raise ValueError(f"slots: expected a positive integer, got {slots!r}")
-        self.size, self.out_size = u.size, u.out_size
-        self.interpolation = u.interpolation
-        self.context = u.context
-        props = cl.command_queue_properties.PROFILING_ENABLE if profile else 0
-        self.queue = cl.CommandQueue(self.context, properties=props)
-        self.profile = bool(profile)
+        self.interpolation = choice(interpolation, "interpolation", INTERPOLATIONS)
+        super().__init__(like=dmap, profile=profile)
+        self.size, self.out_size = dmap.size, dmap.out_size
         self._stage_ns = {"upload": 0, "kernel": 0, "download": 0}
-        u.queue.finish()                                 # the luma map is complete
         full = None if color_range is None else color_range == 2
-        self.fills = fill_values(self.layout, self._rgb_fill(u.fill), colorspace, full,
-                                 height=self.size[1])
+        self.fills = fill_values(self.layout, self._rgb_fill(check_fill(fill)), colorspace,
+                                 full, height=self.size[1])
         self._dtype = np.dtype(np.uint8 if self.layout.itemsize == 1 else np.uint16)
-        wide = bool(u.device.type & cl.device_type.CPU)
+        wide = bool(self.device.type & cl.device_type.CPU)
         #: kernels write into the output frames in place (host-unified memory: CPU devices)
-        self.zero_copy = bool(u.device.host_unified_memory) if zero_copy is None else \
+        self.zero_copy = bool(self.device.host_unified_memory) if zero_copy is None else \
             bool(zero_copy)
         self._geoms = self._plan()
         for g in self._geoms:
-            self._build_maps(g)
+            g.map_float = dmap.plane(g.shift, siting_offset(self.siting, *g.shift)).buffer
+        dmap.finish()                                    # the maps are complete (any queue)
+        for g in self._geoms:
+            self._pack_map(g)
             g.kernel = self._kernel_for(g, wide)
         self._pending_profile = []
         self._slots = [self._new_slot() for _ in range(slots)]
@@ -135,20 +142,9 @@ class PlaneEngine:
                 geoms.append(g)
         return geoms
 
-    def _build_maps(self, g):
-        u = self.undistorter
-        wo, ho = self.out_size
+    def _pack_map(self, g):
+        """The plane map in the form g's kernel reads (kernels/planes.cl)."""
         cw, ch = g.out_size
-        kmap = self.undistorter.kernel("plane_map.cl", "scale_map")
-        if g.shift == (0, 0):
-            g.map_float = u._map_buf
-        else:
-            ox, oy = siting_offset(self.siting, *g.shift)
-            g.map_float = cl.Buffer(self.context, cl.mem_flags.READ_WRITE, size=cw * ch * 8)
-            kmap(self.queue, (round_up(cw, 16), round_up(ch, 4)), (16, 4), u._map_buf,
-                 np.int32(wo), np.int32(ho), g.map_float, np.int32(cw), np.int32(ch),
-                 cltypes.make_int2(1 << g.shift[0], 1 << g.shift[1]),
-                 cltypes.make_float2(ox, oy))
         gw, gh = g.grid
         sw, sh = g.src_size
         if self.interpolation == "cubic":
@@ -167,7 +163,7 @@ class PlaneEngine:
     def _k(self, name, **defines):
         base = dict(PAD=PAD, FRAC_BITS=FRAC_BITS)
         base.update(defines)
-        return self.undistorter.kernel("planes.cl", name, **base)
+        return self.kernel("planes.cl", name, **base)
 
     def _kernel_for(self, g, wide):
         bits = 8 * self._dtype.itemsize
@@ -285,9 +281,6 @@ class PlaneEngine:
         Undistorter's output size) carrying the input's pts, time base and colour tags."""
         return self.submit(frame).wait()
 
-    def finish(self):
-        self.queue.finish()
-
     def _add_profile(self, entry):
         for name, evs in zip(("upload", "kernel", "download"), entry):
             for e in evs:
@@ -316,11 +309,8 @@ class PlaneEngine:
         """[(Plane, (h, w, 2) float32 map of that plane)] as built on the device."""
         out = []
         for g in self._geoms:
-            cw, ch = g.out_size
-            host = np.empty((ch, cw, 2), dtype=np.float32)
-            cl.enqueue_copy(self.queue, host, g.map_float)
-            for p in g.planes:
-                out.append((p, host))
+            host = self.distortion_map.plane(g.shift, siting_offset(self.siting, *g.shift)).host()
+            out.extend((p, host) for p in g.planes)
         return out
 
 

@@ -1,0 +1,214 @@
+"""FrameResampler: resample whole frames (interleaved channels) through a DistortionMap on the
+device (kernels/remap.cl): nearest, linear or Keys cubic, constant border.
+"""
+import numbers
+import threading
+
+import numpy as np
+import pyopencl as cl
+import pyopencl.cltypes as cltypes
+
+from ._checks import choice
+from .cl.engine import Engine, round_up
+
+INTERPOLATIONS = ("nearest", "linear", "cubic")
+_INTERP_CODE = {"nearest": 0, "linear": 1, "cubic": 2}
+_PIXEL_TYPES = {np.dtype(np.uint8): "uchar", np.dtype(np.uint16): "ushort",
+                np.dtype(np.float32): "float"}
+_CHANNELS = (1, 3, 4)
+#: fixed-point bits of the 8-bit linear path's weights (2^-15: 0.02 grey levels at most)
+WEIGHT_BITS = 15
+#: output pixels per work-item of the 8-bit linear and of the generic resampling kernels, and
+#: their work-group width (tuned on PoCL with bench/bench_undistort.py)
+PIX_PER_WI_U8 = 1
+PIX_PER_WI = 4
+LOCAL_X = 64
+
+
+def check_fill(fill):
+    """``fill`` as a tuple of 1, 3 or 4 floats (one per channel, or one for all)."""
+    vals = fill if isinstance(fill, (list, tuple, np.ndarray)) else [fill]
+    if np.ndim(vals) != 1 or not all(isinstance(v, numbers.Real) and not isinstance(
+            v, (bool, np.bool_)) for v in vals):
+        raise TypeError(f"fill: expected a number or a sequence of 1, 3 or 4 numbers, got "
+                        f"{fill!r}")
+    big = float(np.finfo(np.float32).max)
+    if len(vals) not in (1, 3, 4) or not all(abs(float(v)) <= big for v in vals):
+        raise ValueError(f"fill: expected 1, 3 or 4 finite float32 numbers, got {fill!r}")
+    return tuple(float(v) for v in vals)
+
+
+
+class FrameResampler(Engine):
+    """Resample frames of the map's source size through a :class:`~gpudist.maps.DistortionMap`.
+
+    >>> r = FrameResampler(DistortionMap(model, (1920, 1080)), "linear")   # doctest: +SKIP
+    >>> out = r(frame)                      # (1080, 1920, 3) uint8 -> same shape and dtype
+
+    Parameters
+    ----------
+    distortion_map : DistortionMap
+        The map; the resampler works on its queue (what it enqueued comes first).
+    interpolation : {"nearest", "linear", "cubic"}
+        Resampling; cubic is Keys' cubic convolution with a = -0.5.
+    fill : float or sequence of floats
+        Value of output pixels whose source is invalid or outside the frame (one per channel,
+        or one for all).
+
+    Calls from several threads are served one at a time.
+    """
+
+    def __init__(self, distortion_map, interpolation="linear", fill=0):
+        super().__init__(like=distortion_map)
+        self.distortion_map = distortion_map
+        self.size, self.out_size = distortion_map.size, distortion_map.out_size
+        self.interpolation = choice(interpolation, "interpolation", INTERPOLATIONS)
+        self.fill = check_fill(fill)
+        self._packed_bufs = None
+        self._frame_bufs = {}
+        self._remap_setup = {}
+        self._call_lock = threading.Lock()    # one frame at a time: shared kernel arguments
+        #: the kernel reads and writes the host arrays in place (host-unified memory: CPUs)
+        self.zero_copy = bool(self.device.host_unified_memory)
+
+    def _fill_for(self, channels, dtype):
+        vals = self.fill * channels if len(self.fill) == 1 else self.fill
+        if len(vals) != channels:
+            want = "1 value" if channels == 1 else f"1 or {channels} values"
+            raise ValueError(f"fill: expected {want} for {channels}-channel frames, got "
+                             f"{len(vals)}")
+        vals = list(vals[:channels]) + [0.0] * (4 - channels)
+        if dtype.kind == "u":
+            top = np.iinfo(dtype).max
+            if any(v < 0 or v > top for v in vals):
+                raise ValueError(f"fill: expected values in [0, {top}] for {dtype} frames, "
+                                 f"got {self.fill}")
+        return vals
+
+    def _packed_map(self):
+        """The fixed-point form of the map for the 8-bit linear path (block offsets and
+        weights, kernels/remap.cl pack_map), built on first use."""
+        if self._packed_bufs is None:
+            w, h = self.out_size
+            n = w * h
+            self._packed_bufs = (self.empty(n * 4), self.empty(n * 8))
+            kernel = self.kernel("remap.cl", "pack_map", WEIGHT_BITS=WEIGHT_BITS)
+            self.run(kernel, (round_up(n, 256),), (256,), self.distortion_map.buffer, *self._packed_bufs,
+                     np.int32(n), np.int32(self.size[0]), np.int32(self.size[1]),
+                     label="pack_map")
+        return self._packed_bufs
+
+    # -- frames -------------------------------------------------------------------------------
+    def check_frame(self, frame):
+        """``frame`` as a C-contiguous array the engine takes, with its channel count; raises
+        TypeError/ValueError naming what is wrong."""
+        if not isinstance(frame, np.ndarray):
+            raise TypeError(f"frame: expected a numpy array, got {type(frame).__name__}")
+        if frame.dtype not in _PIXEL_TYPES:
+            raise TypeError(f"frame: expected dtype uint8, uint16 or float32, got {frame.dtype}")
+        w, h = self.size
+        if frame.ndim == 2:
+            channels = 1
+        elif frame.ndim == 3 and frame.shape[2] in _CHANNELS:
+            channels = frame.shape[2]
+        else:
+            raise ValueError(f"frame: expected shape ({h}, {w}) or ({h}, {w}, C) with C in 1, 3, "
+                             f"4, got {frame.shape}")
+        if frame.shape[:2] != (h, w):
+            raise ValueError(f"frame: expected size {w}x{h} (the engine's size), got "
+                             f"{frame.shape[1]}x{frame.shape[0]}")
+        return np.ascontiguousarray(frame), channels
+
+    def _kernel_for(self, dtype, channels):
+        """(kernel, map buffers, fill argument, pixels per work-item) for frames of ``dtype``
+        and ``channels``, made once per kind of frame."""
+        key = (dtype, channels)
+        found = self._remap_setup.get(key)
+        if found is not None:
+            return found
+        fill = self._fill_for(channels, dtype)
+        if dtype == np.uint8 and self.interpolation == "linear":
+            kernel = self.kernel("remap.cl", "remap_u8_linear", CHANNELS=channels,
+                                 WEIGHT_BITS=WEIGHT_BITS, PIX_PER_WI=PIX_PER_WI_U8)
+            found = (kernel, self._packed_map(), cltypes.make_int4(*(int(round(v)) for v in fill)),
+                     PIX_PER_WI_U8)
+        else:
+            kernel = self.kernel("remap.cl", "remap_generic", CHANNELS=channels,
+                                 PIXEL_T=_PIXEL_TYPES[dtype], IS_FLOAT=int(dtype == np.float32),
+                                 INTERP=_INTERP_CODE[self.interpolation], PIX_PER_WI=PIX_PER_WI)
+            found = (kernel, (self.distortion_map.buffer,), cltypes.make_float4(*fill), PIX_PER_WI)
+        self._remap_setup[key] = found
+        return found
+
+    def _buffers_for(self, dtype, channels):
+        key = (dtype, channels)
+        bufs = self._frame_bufs.get(key)
+        if bufs is None:
+            w, h = self.size
+            wo, ho = self.out_size
+            item = dtype.itemsize * channels
+            bufs = self._frame_bufs[key] = (self.empty(w * h * item), self.empty(wo * ho * item))
+        return bufs
+
+    def __call__(self, frame, out=None):
+        """Undistort one frame.
+
+        Parameters
+        ----------
+        frame : (h, w) or (h, w, C) uint8, uint16 or float32, C in {1, 3, 4}
+        out : array like the result, optional
+            Written in place when given.
+
+        Returns
+        -------
+        (h, w[, C]) array of the input's dtype and channels.
+
+        Calls from several threads are served one at a time.
+        """
+        frame, channels = self.check_frame(frame)
+        wo, ho = self.out_size
+        shape = (ho, wo) if frame.ndim == 2 else (ho, wo, channels)
+        if out is None:
+            out = np.empty(shape, dtype=frame.dtype)
+        elif not (isinstance(out, np.ndarray) and out.shape == shape and out.dtype == frame.dtype
+                  and out.flags.c_contiguous and out.flags.writeable):
+            if isinstance(out, np.ndarray):
+                got = " ".join([f"{out.shape} {out.dtype}"]
+                               + ["not C-contiguous"] * (not out.flags.c_contiguous)
+                               + ["read-only"] * (not out.flags.writeable))
+            else:
+                got = type(out).__name__
+            raise ValueError(f"out: expected a writeable C-contiguous {shape} {frame.dtype} "
+                             f"array, got {got}")
+        elif np.shares_memory(out, frame):
+            raise ValueError("out: expected an array apart from the frame (resampling reads "
+                             "the frame while it writes out), got one sharing its memory")
+        with self._call_lock:
+            return self._resample(frame, channels, out)
+
+    def _resample(self, frame, channels, out):
+        """Run the resampling kernel on one checked frame into ``out`` (under the call lock:
+        the kernel's arguments and the staging buffers are shared by every call)."""
+        wo, ho = self.out_size
+        kernel, map_buf, fill, per_item = self._kernel_for(frame.dtype, channels)
+        w, h = self.size
+        gsize = (round_up(-(-wo // per_item), LOCAL_X), ho)
+        args = (np.int32(w), np.int32(h), *map_buf)
+        if self.zero_copy:
+            # host-unified device (PoCL on the CPU): the kernel reads the frame and writes the
+            # result where they are, no staging copies
+            mf = cl.mem_flags
+            src_buf = cl.Buffer(self.context, mf.READ_ONLY | mf.USE_HOST_PTR, hostbuf=frame)
+            dst_buf = cl.Buffer(self.context, mf.WRITE_ONLY | mf.USE_HOST_PTR, hostbuf=out)
+            self.run(kernel, gsize, (LOCAL_X, 1), src_buf, *args, dst_buf, np.int32(wo),
+                     np.int32(ho), fill, label="remap")
+            mapped, _ = cl.enqueue_map_buffer(self.queue, dst_buf, cl.map_flags.READ, 0,
+                                              out.shape, out.dtype, is_blocking=True)
+            mapped.base.release(self.queue)   # the blocking map waited for the kernel
+            return out
+        src_buf, dst_buf = self._buffers_for(frame.dtype, channels)
+        cl.enqueue_copy(self.queue, src_buf, frame)
+        self.run(kernel, gsize, (LOCAL_X, 1), src_buf, *args, dst_buf, np.int32(wo),
+                 np.int32(ho), fill, label="remap")
+        cl.enqueue_copy(self.queue, out, dst_buf)
+        return out
