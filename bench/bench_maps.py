@@ -21,7 +21,7 @@ def _ours(u, builder):
     """The map build of Undistorter ``u`` again (its builder module), synchronised."""
     def run():
         builder.build(u.distortion_map)
-        u.queue.finish()
+        u.distortion_map.finish()
     return run
 
 

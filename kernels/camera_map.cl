@@ -15,62 +15,68 @@
  *
  * Needs: DIST_TERMS (5: Brown-Conrady; 8: + rational k4..k6; 12: + thin prism s1..s4;
  *        14: + tilt; default 14), the structure of the model: which terms are evaluated.
- * Kernel: camera_map -- see its argument list.
+ * Kernel: camera_map -- see its argument list; work-item (i, y) maps the LANES = 8 output
+ * pixels x = 8 i .. 8 i + 7 of row y, in explicit double8 vectors (PoCL leaves the scalar
+ * form of this kernel unvectorised: measured 3.5x slower, bench/bench_undistort.py).
  * Convention: pixel (0, 0) is the centre of the top-left pixel, x right, y down.
  * Precision: float64 throughout; the map is stored float32.
  */
-#pragma OPENCL EXTENSION cl_khr_fp64 : enable
+#include "common.clh"
+
+#define LANES 8
 
 #ifndef DIST_TERMS
 #define DIST_TERMS 14               /* every term: right for any model, only slower */
 #endif
 
 /* Arguments:
- *   map          out, float2 per output pixel, row-major (w_out * h_out): source (u, v) or NaN
+ *   map          out, float2 per output pixel, row-major (w_out * h_out): source (u, v) or NaN,
+ *                read as floats (x, y interleaved)
  *   w_out, h_out output grid size
  *   prm          37 doubles: Hinv (9, row-major), fx, skew, cx, fy, cy, the 14 coefficients
  *                k1, k2, p1, p2, k3, k4, k5, k6, s1, s2, s3, s4, tau_x, tau_y (OpenCV's
  *                order; only DIST_TERMS are read), T (9, row-major; read when DIST_TERMS = 14)
  *   r2_max       squared normalised radius of the first fold (may be +inf)
+ * Global size: (ceil(w_out / LANES), h_out), padded.
  */
-__kernel void camera_map(__global float2 *map, const int w_out, const int h_out,
+__kernel void camera_map(__global float *map, const int w_out, const int h_out,
                          __constant const double *prm, const double r2_max)
 {
-    const int px = get_global_id(0);
+    const int px0 = get_global_id(0) * LANES;
     const int py = get_global_id(1);
-    if (px >= w_out || py >= h_out)
+    if (px0 >= w_out || py >= h_out)
         return;
-    const double u = (double)px, v = (double)py;
-    const double hx = prm[0] * u + prm[1] * v + prm[2];
-    const double hy = prm[3] * u + prm[4] * v + prm[5];
-    const double hw = prm[6] * u + prm[7] * v + prm[8];
-    float2 src = (float2)(NAN, NAN);
-    if (hw > 0.0) {
-        const double x = hx / hw, y = hy / hw;
-        const double r2 = x * x + y * y;
-        if (r2 < r2_max) {
-            __constant const double *k = prm + 14;
-            double l = 1.0 + r2 * (k[0] + r2 * (k[1] + r2 * k[4]));
+    const double8 u = (double8)((double)px0) + (double8)(0.0, 1.0, 2.0, 3.0, 4.0, 5.0, 6.0,
+                                                          7.0);
+    const double v = (double)py;
+    const double8 hx = prm[0] * u + prm[1] * v + prm[2];
+    const double8 hy = prm[3] * u + prm[4] * v + prm[5];
+    const double8 hw = prm[6] * u + prm[7] * v + prm[8];
+    const double8 x = hx / hw, y = hy / hw;
+    const double8 r2 = x * x + y * y;
+    __constant const double *k = prm + 14;
+    double8 l = 1.0 + r2 * (k[0] + r2 * (k[1] + r2 * k[4]));
 #if DIST_TERMS >= 8
-            l /= 1.0 + r2 * (k[5] + r2 * (k[6] + r2 * k[7]));
+    l /= 1.0 + r2 * (k[5] + r2 * (k[6] + r2 * k[7]));
 #endif
-            const double xy2 = 2.0 * x * y;
-            double xd = x * l + k[2] * xy2 + k[3] * (r2 + 2.0 * x * x);
-            double yd = y * l + k[2] * (r2 + 2.0 * y * y) + k[3] * xy2;
+    const double8 xy2 = 2.0 * x * y;
+    double8 xd = x * l + k[2] * xy2 + k[3] * (r2 + 2.0 * x * x);
+    double8 yd = y * l + k[2] * (r2 + 2.0 * y * y) + k[3] * xy2;
 #if DIST_TERMS >= 12
-            xd += r2 * (k[8] + r2 * k[9]);
-            yd += r2 * (k[10] + r2 * k[11]);
+    xd += r2 * (k[8] + r2 * k[9]);
+    yd += r2 * (k[10] + r2 * k[11]);
 #endif
 #if DIST_TERMS >= 14
-            __constant const double *t = prm + 28;
-            const double tw = t[6] * xd + t[7] * yd + t[8];
-            const double tx = (t[0] * xd + t[1] * yd + t[2]) / tw;
-            yd = (t[3] * xd + t[4] * yd + t[5]) / tw;
-            xd = tx;
+    __constant const double *t = prm + 28;
+    const double8 tw = t[6] * xd + t[7] * yd + t[8];
+    const double8 tx = (t[0] * xd + t[1] * yd + t[2]) / tw;
+    yd = (t[3] * xd + t[4] * yd + t[5]) / tw;
+    xd = tx;
 #endif
-            src = convert_float2((double2)(prm[9] * xd + prm[10] * yd + prm[11],
-                                           prm[12] * yd + prm[13]));
-        }
-    }
-    map[py * w_out + px] = src;
+    /* invalid: behind the camera or past the fold */
+    const int8 ok = convert_int8((hw > 0.0) & (r2 < r2_max));
+    const float8 none = (float8)(NAN);
+    const float8 sx = select(none, convert_float8(prm[9] * xd + prm[10] * yd + prm[11]), ok);
+    const float8 sy = select(none, convert_float8(prm[12] * yd + prm[13]), ok);
+    store_map8(map + 2 * (py * w_out + px0), sx, sy, w_out - px0);
 }

@@ -11,8 +11,9 @@
  * a step leaves the bracket), then keeps the root nearest to rh. No root: NaN (invalid).
  *
  * Needs: NCOEF, MODEL_KIND (common.clh).
- * Kernels: radial_table (the selected root at a table of radii), radial_table_cells (which
- * table cells lie on one interval), radial_map (per pixel, guided by the table; vectorises),
+ * Kernels: radial_table (the selected root at a table of radii), radial_table_cells (per
+ * table cell, its two ends in one record, NaN where they lie on different intervals),
+ * radial_map (per pixel, guided by the table; 8 pixels per work-item in double8 vectors),
  * radial_map_full (the full selection for the pixels radial_map left), and radial_table_even /
  * radial_map_even, the same in rh^2 for models without odd powers -- see their arguments.
  * Build options besides NCOEF, MODEL_KIND: FULL_SPAN, pixels per work-item of radial_map_full
@@ -22,6 +23,9 @@
 #include "common.clh"
 
 #define MAX_NEWTON 80
+/* output pixels per work-item of radial_map and radial_map_even, and their x offsets */
+#define LANES 8
+#define LANE_X ((double8)(0.0, 1.0, 2.0, 3.0, 4.0, 5.0, 6.0, 7.0))
 
 /* Root of g(rho) = rh on [a, b] where g is monotone, fa = g(a) - rh and fb = g(b) - rh have
  * opposite signs (or one is zero); start from x0 inside (a, b): never at an end, where a
@@ -105,14 +109,17 @@ __kernel void radial_table(__global double2 *table, __global int *which, const i
     which[j] = (j == 0) ? -1 : m;    /* rh = 0 is always resolved per pixel */
 }
 
-/* cells[j] = 1 when the table radii j and j + 1 chose the same interval (j < n - 1); int, not
- * uchar: radial_map gathers it, and byte gathers do not vectorise. */
-__kernel void radial_table_cells(__global const int *which, __global int *cells, const int n)
+/* The record of table cell j (j < n - 1), what a pixel between radii j and j + 1 reads in
+ * one load: (value_j, slope_j, value_j+1, slope_j+1) of the table when both radii chose the
+ * same interval, else (NaN, ...), which sends the pixel to radial_map_full. */
+__kernel void radial_table_cells(__global const double *table, __global const int *which,
+                                 __global double4 *cells, const int n)
 {
     const int j = get_global_id(0);
     if (j >= n - 1)
         return;
-    cells[j] = (which[j] >= 0 && which[j] == which[j + 1]) ? 1 : 0;
+    const bool ok = which[j] >= 0 && which[j] == which[j + 1];
+    cells[j] = ok ? vload4(0, table + 2 * j) : (double4)(NAN);
 }
 
 /* Arguments:
@@ -125,12 +132,13 @@ __kernel void radial_table_cells(__global const int *which, __global int *cells,
  *   iv             n_iv intervals of monotony of g, (a, b, g(a+), g(b-)), b = +inf on the last
  *   lambda_max     roots are sought in 0 < lambda <= lambda_max (rho <= lambda_max rh): a source
  *                  farther out is no source (docs/conventions.md)
- *   table, cells, n_table, dr   the radius table of radial_table (n_table radii j dr) and its
- *                  cells (radial_table_cells), covering every rh of the grid
+ *   table, n_table, dr   the radius table of radial_table (n_table radii j dr), covering
+ *                  every rh of the grid (the map kernels read only its cells)
+ *   cells          its cell records (radial_table_cells)
  *   inv_dr         1 / dr
  *
- * Each pixel solves its own root. radial_map (straight-line, so that it vectorises): when the two
- * table radii around the pixel's rh chose the same interval, a cubic Hermite guess from them is
+ * Each pixel solves its own root. radial_map (eight pixels per work-item): when the two table
+ * radii around the pixel's rh chose the same interval, a cubic Hermite guess from them is
  * polished by a Newton step on that interval, accepted when the guess's residual shows it was
  * already within ~1e-7 px. Every other pixel (a branch switch, a fold, no root, the centre) is
  * flagged, and radial_map_full runs the full selection over every interval for it.
@@ -148,44 +156,94 @@ inline float2 source_point(const double2 center, const double2 d, const double r
 /* Position t_raw (in table steps) clamped to the last cell: the host sizes the table to the
  * grid's farthest corner, and the clamp (which also sends NaN there) keeps an overflowing
  * radius from reading outside it. */
-inline double table_position(const double t_raw, const int n_table)
+ALWAYS_INLINE double8 table_position8(const double8 t_raw, const int n_table)
 {
-    return t_raw < (double)(n_table - 2) ? t_raw : (double)(n_table - 2);
+    const double last = (double)(n_table - 2);
+    return select((double8)(last), t_raw, t_raw < last);
 }
 
+/* The cell records of the eight lanes (one 32-byte load each), transposed: c.x holds the
+ * lanes' value_j, c.y their slope_j, and so on. */
+typedef struct { double8 x, y, z, w; } cells8;
+
+ALWAYS_INLINE cells8 load_cells8(__global const double4 *cells, const int8 j)
+{
+    const double4 c0 = cells[j.s0], c1 = cells[j.s1], c2 = cells[j.s2], c3 = cells[j.s3];
+    const double4 c4 = cells[j.s4], c5 = cells[j.s5], c6 = cells[j.s6], c7 = cells[j.s7];
+    cells8 c;
+    c.x = (double8)(c0.x, c1.x, c2.x, c3.x, c4.x, c5.x, c6.x, c7.x);
+    c.y = (double8)(c0.y, c1.y, c2.y, c3.y, c4.y, c5.y, c6.y, c7.y);
+    c.z = (double8)(c0.z, c1.z, c2.z, c3.z, c4.z, c5.z, c6.z, c7.z);
+    c.w = (double8)(c0.w, c1.w, c2.w, c3.w, c4.w, c5.w, c6.w, c7.w);
+    return c;
+}
+
+/* Undistorted radius g(rho) (common.clh) of eight radii. */
+ALWAYS_INLINE double8 undistorted_radius8(__constant const double *k, const double8 rho)
+{
+    double8 p = (double8)(k[NCOEF - 1]);
+    #pragma unroll
+    for (int m = NCOEF - 2; m >= 0; --m)
+        p = p * rho + k[m];
+#if MODEL_KIND == 0
+    return rho * p;
+#else
+    return rho / p;
+#endif
+}
+
+/* The eight map entries of a work-item and their flags (1: radial_map_full solves the pixel),
+ * stored from pixel i0 of the map on; n lanes are inside the row. */
+ALWAYS_INLINE void store_radial8(__global float *map, __global uchar *slow, const int i0,
+                                 const int n, const double2 center, const double8 lam,
+                                 const double8 dx, const double dy, const long8 fast)
+{
+    store_map8(map + 2 * i0, convert_float8(center.x + lam * dx),
+               convert_float8(center.y + lam * dy), n);
+    const uchar8 flags = convert_uchar8(fast + 1);          /* fast: -1 -> 0, else 0 -> 1 */
+    if (n >= LANES) {
+        vstore8(flags, 0, slow + i0);
+        return;
+    }
+    const uchar f[8] = {flags.s0, flags.s1, flags.s2, flags.s3, flags.s4, flags.s5, flags.s6,
+                        flags.s7};
+    for (int m = 0; m < n; ++m)
+        slow[i0 + m] = f[m];
+}
+
+/* Work-item (i, y) maps the LANES output pixels x = LANES i .. LANES i + LANES - 1 of row y in
+ * explicit double8 vectors (PoCL leaves the scalar form unvectorised). Global size:
+ * (ceil(w_out / LANES), h_out), padded. */
 __kernel void radial_map(__global float *map, __global uchar *slow, const int w_out,
                          const int h_out, const double2 origin, const double step,
                          const double2 center, __constant const double *k,
-                         __global const double *table, __global const int *cells,
-                         const int n_table, const double dr, const double inv_dr)
+                         __global const double4 *cells, const int n_table, const double dr,
+                         const double inv_dr)
 {
-    /* straight-line code, scalar loads and stores (vector-typed gathers and stores, and builtin
-     * calls, keep PoCL from vectorising across work-items), V* helpers */
-    const int gx = get_global_id(0), gy = get_global_id(1);
-    const int px = VMIN(gx, w_out - 1), py = VMIN(gy, h_out - 1);  /* padding redoes the edge */
-    const double dx = origin.x + step * px - center.x, dy = origin.y + step * py - center.y;
-    const double rh = VSQRT(dx * dx + dy * dy);
-    const double t = table_position(rh * inv_dr, n_table);
-    const int j = (int)t;
-    const double u = t - j;
-    const int cell_ok = cells[j];
-    const double r0 = table[2 * j], s0 = table[2 * j + 1];
-    const double r1 = table[2 * j + 2], s1 = table[2 * j + 3];
-    const double h00 = (1.0 + 2.0 * u) * (1.0 - u) * (1.0 - u), h10 = u * (1.0 - u) * (1.0 - u);
-    const double h01 = u * u * (3.0 - 2.0 * u), h11 = u * u * (u - 1.0);
-    double rho = h00 * r0 + h01 * r1 + dr * (h10 * s0 + h11 * s1);
+    const int px0 = get_global_id(0) * LANES, py = get_global_id(1);
+    if (px0 >= w_out || py >= h_out)
+        return;
+    const double8 dx = origin.x + step * (LANE_X + (double)px0) - center.x;
+    const double dy = origin.y + step * py - center.y;
+    const double8 rh = sqrt(dx * dx + dy * dy);
+    const double8 t = table_position8(rh * inv_dr, n_table);
+    const int8 j = convert_int8(t);
+    const double8 u = t - convert_double8(j);
+    const cells8 c = load_cells8(cells, j);
+    const double8 r0 = c.x, s0 = c.y, r1 = c.z, s1 = c.w;
+    const double8 h00 = (1.0 + 2.0 * u) * (1.0 - u) * (1.0 - u), h10 = u * (1.0 - u) * (1.0 - u);
+    const double8 h01 = u * u * (3.0 - 2.0 * u), h11 = u * u * (u - 1.0);
+    double8 rho = h00 * r0 + h01 * r1 + dr * (h10 * s0 + h11 * s1);
     /* Newton step with the interpolated slope 1/g' (no division): the guess is within ~1e-7
      * px and the slope within ~1e-4 relative, so the step lands at rounding level */
-    const double f = undistorted_radius(k, rho).x - rh;
+    const double8 f = undistorted_radius8(k, rho) - rh;
     rho -= f * ((1.0 - u) * s0 + u * s1);
-    /* both ends of the cell chose the same interval, on which g is monotone: the root lies
-     * between them, and the residual shows the guess converged to it */
-    const bool fast = cell_ok && VFABS(f) <= 1e-7 * VMAX(1.0, rh);
-    const double lam = fast ? rho / rh : NAN;
-    const int i = py * w_out + px;
-    map[2 * i] = (float)(center.x + lam * dx);
-    map[2 * i + 1] = (float)(center.y + lam * dy);
-    slow[i] = fast ? 0 : 1;
+    /* both ends of the cell chose the same interval, on which g is monotone (else the record
+     * is NaN, and so is f): the root lies between them, and the residual shows the guess
+     * converged to it */
+    const long8 fast = fabs(f) <= 1e-7 * fmax(1.0, rh);
+    const double8 lam = select((double8)(NAN), rho / rh, fast);
+    store_radial8(map, slow, py * w_out + px0, w_out - px0, center, lam, dx, dy, fast);
 }
 
 /* The full selection for the pixels radial_map flagged; arguments as radial_map's. Work-item
@@ -264,30 +322,41 @@ __kernel void radial_table_even(__global double *table, __global int *which, con
     which[j] = (j == 0) ? -1 : m;
 }
 
-/* radial_map for even models: arguments as radial_map's, the table and du in u = rh^2. */
+/* radial_map for even models: arguments as radial_map's, the table and du in u = rh^2; eight
+ * pixels per work-item, as radial_map. */
 __kernel void radial_map_even(__global float *map, __global uchar *slow, const int w_out,
                               const int h_out, const double2 origin, const double step,
                               const double2 center, __constant const double *k,
-                              __global const double *table, __global const int *cells,
-                              const int n_table, const double du, const double inv_du)
+                              __global const double4 *cells, const int n_table,
+                              const double du, const double inv_du)
 {
-    const int gx = get_global_id(0), gy = get_global_id(1);
-    const int px = VMIN(gx, w_out - 1), py = VMIN(gy, h_out - 1);
-    const double dx = origin.x + step * px - center.x, dy = origin.y + step * py - center.y;
-    const double u2 = dx * dx + dy * dy;
-    const double t = table_position(u2 * inv_du, n_table);
-    const int j = (int)t;
-    const double a = t - j;
-    const int cell_ok = cells[j];
+    const int px0 = get_global_id(0) * LANES, py = get_global_id(1);
+    if (px0 >= w_out || py >= h_out)
+        return;
+    const double8 dx = origin.x + step * (LANE_X + (double)px0) - center.x;
+    const double dy = origin.y + step * py - center.y;
+    const double8 u2 = dx * dx + dy * dy;
+    const double8 t = table_position8(u2 * inv_du, n_table);
+    const int8 j = convert_int8(t);
+    const double8 a = t - convert_double8(j);
+    const cells8 c = load_cells8(cells, j);
     /* linear guess (lambda is smooth in u for an even model), one Newton step with the
-     * table's slope; accepted when the guess's relative residual is below 1e-7 */
-    double lam = (1.0 - a) * table[2 * j] + a * table[2 * j + 2];
-    const double f = even_residual(k, lam, u2).x;
-    lam -= f * table[2 * j + 1];
-    const bool fast = cell_ok && VFABS(f) <= 1e-7;
-    const double l = fast ? lam : NAN;
-    const int i = py * w_out + px;
-    map[2 * i] = (float)(center.x + l * dx);
-    map[2 * i + 1] = (float)(center.y + l * dy);
-    slow[i] = fast ? 0 : 1;
+     * table's slope; accepted when the guess's relative residual is below 1e-7 (NaN: the
+     * cell's ends chose different intervals) */
+    double8 lam = (1.0 - a) * c.x + a * c.z;
+    /* F(lambda, u) of even_residual, eight lanes */
+    const double8 w = lam * lam * u2;
+    double8 p = (double8)(k[2 * ((NCOEF - 1) / 2)]);
+    #pragma unroll
+    for (int m = (NCOEF - 1) / 2 - 1; m >= 0; --m)
+        p = p * w + k[2 * m];
+#if MODEL_KIND == 0
+    const double8 f = lam * p - 1.0;
+#else
+    const double8 f = p - lam;
+#endif
+    lam -= f * c.y;
+    const long8 fast = fabs(f) <= 1e-7;
+    store_radial8(map, slow, py * w_out + px0, w_out - px0, center,
+                  select((double8)(NAN), lam, fast), dx, dy, fast);
 }

@@ -110,6 +110,17 @@ class Engine:
         """An uninitialised read-write device buffer of ``nbytes`` (at least 1)."""
         return cl.Buffer(self.context, cl.mem_flags.READ_WRITE, size=max(int(nbytes), 1))
 
+    def host_backed(self, shape, dtype):
+        """``(array, buffer)``: a read-write device buffer for an array of ``shape`` and
+        ``dtype``. On host-unified devices (PoCL on the CPU) the buffer wraps a fresh numpy
+        ``array`` (no copy either way, and memory from the host's allocator, reused as
+        numpy's is); elsewhere ``array`` is None and the buffer is device memory."""
+        if not self.device.host_unified_memory:
+            return None, self.empty(int(np.prod(shape)) * np.dtype(dtype).itemsize)
+        array = np.empty(shape, dtype=dtype)
+        mf = cl.mem_flags
+        return array, cl.Buffer(self.context, mf.READ_WRITE | mf.USE_HOST_PTR, hostbuf=array)
+
     def finish(self):
         self.queue.finish()
 

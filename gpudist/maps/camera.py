@@ -5,6 +5,9 @@ import numpy as np
 from ..cl.engine import round_up
 from ..models.pinhole import as_camera_matrix
 
+#: output pixels per work-item of camera_map (kernels/camera_map.cl, LANES)
+LANES = 8
+
 
 def grid(u):
     """A camera's output grid (origin, step) on the DistortionMap ``u``: P's left 3x3 block or
@@ -37,5 +40,5 @@ def build(u):
                           m.dist_full, tilt.ravel()]).astype(np.float64)
     kernel = u.kernel("camera_map.cl", "camera_map", **cl_defines(m))
     w, h = u.out_size
-    u.run(kernel, (round_up(w, 16), round_up(h, 4)), (16, 4), u.buffer, np.int32(w),
+    u.run(kernel, (round_up(-(-w // LANES), 8), round_up(h, 4)), (8, 4), u.buffer, np.int32(w),
           np.int32(h), u.to_device(prm), np.float64(m.fold_radius2), label="camera_map")

@@ -84,8 +84,14 @@ class DistortionMap(Engine):
         self.new_camera_matrix = None
         self.origin, self.step = self._output_grid(builder)
         w, h = self.out_size
-        self._buffer = self.empty(w * h * 8)
+        self._array, self._buffer = self.host_backed((h, w, 2), np.float32)
+        self._scratch = []
         builder.build(self)
+        if self._array is not None:
+            # host memory under the buffers: complete before the arrays may go (on a CPU
+            # device the build runs on the host's cores anyway)
+            self.finish()
+        self._scratch.clear()    # device memory: OpenCL keeps it until its commands are done
         self._host = None
         self._planes = {}
 
@@ -99,17 +105,36 @@ class DistortionMap(Engine):
                                  f"(a CameraModel/FisheyeModel option), got a matrix")
         return output_grid(self.model, self.size, self.output, self.out_size)
 
+    def scratch(self, shape, dtype):
+        """A device buffer for a builder's intermediate results, kept until the build is
+        complete (:meth:`finish`; host memory on host-unified devices, as the map's)."""
+        array, buf = self.host_backed(shape, dtype)
+        self._scratch.append((array, buf))
+        return buf
+
+    def finish(self):
+        """Wait for the device; the builders' scratch buffers go."""
+        super().finish()
+        self._scratch.clear()
+
     @property
     def buffer(self):
         """The resident float2 map (w_out * h_out entries, row-major)."""
         return self._buffer
 
     def host(self):
-        """(h, w, 2) float32 read-only copy of the map on the host (read back once)."""
+        """(h, w, 2) float32 read-only map on the host (read back once; on host-unified devices
+        the map's own memory, mapped once, no copy)."""
         if self._host is None:
             w, h = self.out_size
-            host = np.empty((h, w, 2), dtype=np.float32)
-            cl.enqueue_copy(self.queue, host, self._buffer)
+            if self._array is None:
+                host = np.empty((h, w, 2), dtype=np.float32)
+                cl.enqueue_copy(self.queue, host, self._buffer)
+            else:   # map for reading: the host sees what the kernels wrote
+                mapped, _ = cl.enqueue_map_buffer(self.queue, self._buffer, cl.map_flags.READ,
+                                                  0, (h, w, 2), np.float32, is_blocking=True)
+                mapped.base.release(self.queue)
+                host = self._array.view()
             host.flags.writeable = False
             self._host = host
         return self._host
