@@ -1,6 +1,7 @@
 """Per-frame undistortion and map-build time: gpudist on its OpenCL device against cv2.remap
 (same map, float32 and 16-bit fixed-point maps, linear, same thread count), the numpy reference,
-and cv2.initUndistortRectifyMap for the map build.
+and cv2.initUndistortRectifyMap for the map build (a radial and a camera model, from a new
+model to its map on the host). The device is GPUDIST_DEVICE's (default: a GPU if any).
 
 Usage: python bench/bench_undistort.py [--repeats N] [--threads T] [--sizes 1080p,4k]
 """
@@ -26,7 +27,8 @@ def main():
     from gpudist import reference as ref
 
     cv2.setNumThreads(args.threads)
-    results = {"env": None, "threads": args.threads, "cases": {}}
+    results = {"env": None, "threads": {"opencv": args.threads, "pocl": os.environ.get(
+        "POCL_MAX_PTHREAD_COUNT", "default (one per core)")}, "cases": {}}
     rng = np.random.default_rng(0)
     for name in args.sizes.split(","):
         w, h = SIZES[name]
@@ -35,7 +37,9 @@ def main():
         model = gpudist.RadialModel(((w - 1) / 2 + 3.25, (h - 1) / 2 - 2.5),
                                     [1.0, 0.0, 0.08 / diag**2, 0.0, 0.04 / diag**4])
         u = gpudist.Undistorter(model, (w, h))
-        results["env"] = environment(u.device_info)
+        if results["env"] is None:
+            results["env"] = environment(u.device_info)
+            print(f"device {results['env']['device']}; threads {results['threads']}")
         frame = rng.integers(0, 256, (h, w, 3), dtype=np.uint8)
         ys, xs = np.mgrid[0:h, 0:w]
         frame = ((frame.astype(np.uint16) + ((xs // 8 + ys // 8) % 2 * 255)[..., None]) // 2
@@ -76,37 +80,53 @@ def main():
         report(f"{name} RGB uint8 linear, per frame (max error vs float64: gpudist {err_ours}, "
                f"cv2 {err_cv} grey levels)", med, baseline="gpudist")
 
-        # map build: our kernel (resident map) vs cv2.initUndistortRectifyMap
+        # map build as a user meets it: a new model to its map on the host, everything
+        # included, against cv2.initUndistortRectifyMap (a camera model) for both families
         f = 0.9 * w
         K = np.array([[f, 0, w / 2], [0, f, h / 2], [0, 0, 1.0]])
         dist = np.array([-0.2, 0.05, 0, 0, 0])
+        camera = gpudist.CameraModel(K, dist, (w, h))
+        cv_m1, cv_m2 = cv2.initUndistortRectifyMap(K, dist, None, K, (w, h), cv2.CV_32FC1)
+        cam_map = gpudist.Undistorter(camera, (w, h)).map
+        cam_err = float(np.nanmax(np.abs(cam_map - np.dstack([cv_m1, cv_m2]))))
+        assert cam_err < 1e-3, cam_err
 
-        def ours_map():
-            uu = gpudist.Undistorter(model, (w, h))
-            uu.finish()
+        def radial_resident():
+            gpudist.Undistorter(model, (w, h)).finish()
 
-        def ours_map_download():
+        def radial_host():
             gpudist.Undistorter(model, (w, h)).map
+
+        def camera_host():
+            gpudist.Undistorter(camera, (w, h)).map
 
         def cv_map():
             cv2.initUndistortRectifyMap(K, dist, None, K, (w, h), cv2.CV_32FC1)
 
-        tm = interleaved({"gpudist map build (resident)": ours_map,
-                          "gpudist map build + download": ours_map_download,
-                          "cv2.initUndistortRectifyMap": cv_map}, repeats=max(5, args.repeats // 3))
+        tm = interleaved({"gpudist radial map, on the device": radial_resident,
+                          "gpudist radial map, Undistorter(...).map": radial_host,
+                          "gpudist camera map, Undistorter(...).map": camera_host,
+                          "cv2.initUndistortRectifyMap": cv_map},
+                         repeats=max(9, args.repeats // 2))
         medm = medians(tm)
-        report(f"{name} map build", medm, baseline="cv2.initUndistortRectifyMap")
+        report(f"{name} map build (camera map vs OpenCV: max |diff| {cam_err:.2g} px)", medm,
+               baseline="cv2.initUndistortRectifyMap")
+        cv_ms = medm["cv2.initUndistortRectifyMap"]
         results["cases"][name] = {
             "frame_ms": med, "map_ms": medm,
             "ratio_vs_cv2_float": med["gpudist"] / med["cv2.remap float32 maps"],
             "ratio_vs_cv2_fixed": med["gpudist"] / med["cv2.remap 16-bit maps"],
-            "ratio_map_vs_cv2": medm["gpudist map build (resident)"]
-            / medm["cv2.initUndistortRectifyMap"],
+            "ratio_map_vs_cv2": medm["gpudist radial map, on the device"] / cv_ms,
+            "ratio_map_radial_host_vs_cv2": medm["gpudist radial map, Undistorter(...).map"]
+            / cv_ms,
+            "ratio_map_camera_host_vs_cv2": medm["gpudist camera map, Undistorter(...).map"]
+            / cv_ms,
             "max_error_grey": {"gpudist": err_ours, "cv2": err_cv}}
         c = results["cases"][name]
         print(f"  ratios: frame {c['ratio_vs_cv2_float']:.2f}x cv2 float maps, "
-              f"{c['ratio_vs_cv2_fixed']:.2f}x cv2 16-bit maps; map build "
-              f"{c['ratio_map_vs_cv2']:.2f}x initUndistortRectifyMap")
+              f"{c['ratio_vs_cv2_fixed']:.2f}x cv2 16-bit maps; map build to the host "
+              f"{c['ratio_map_radial_host_vs_cv2']:.2f}x (radial), "
+              f"{c['ratio_map_camera_host_vs_cv2']:.2f}x (camera) initUndistortRectifyMap")
     write_json("undistort", results)
 
 

@@ -12,7 +12,8 @@
  *
  * Needs: NCOEF, MODEL_KIND (common.clh).
  * Kernels: radial_table (the selected root at a table of radii), radial_table_cells (per
- * table cell, its two ends in one record, NaN where they lie on different intervals),
+ * table cell, its two ends in one record, NaN where they lie on different intervals;
+ * radial_table_cells_even, the 16-byte record of even models),
  * radial_map (per pixel, guided by the table; 8 pixels per work-item in double8 vectors),
  * radial_map_full (the full selection for the pixels radial_map left), and radial_table_even /
  * radial_map_even, the same in rh^2 for models without odd powers -- see their arguments.
@@ -122,9 +123,26 @@ __kernel void radial_table_cells(__global const double *table, __global const in
     cells[j] = ok ? vload4(0, table + 2 * j) : (double4)(NAN);
 }
 
+/* The even models' record of cell j, 16 bytes: (lambda_j, and in the bits of the second double
+ * the floats (lambda_j+1 - lambda_j, slope_j)), lambda_j NaN where the ends lie on different
+ * intervals. Float32 is enough there: the difference is ~1e-5 and the slope only scales a
+ * Newton step of ~1e-8. */
+__kernel void radial_table_cells_even(__global const double *table, __global const int *which,
+                                      __global double2 *cells, const int n)
+{
+    const int j = get_global_id(0);
+    if (j >= n - 1)
+        return;
+    const bool ok = which[j] >= 0 && which[j] == which[j + 1];
+    const double lam = table[2 * j];
+    const float2 rest = (float2)((float)(table[2 * j + 2] - lam), (float)table[2 * j + 1]);
+    cells[j] = (double2)(ok ? lam : NAN, as_double(rest));
+}
+
 /* Arguments:
  *   map       out, float2 per output pixel, row-major (w_out * h_out): source (x, y), NaN if none
- *   slow      out, one flag per output pixel: 1 where radial_map_full must solve the pixel
+ *   slow      out, one flag per LANES pixels of a row (ceil(w_out / LANES) per row): 1 where
+ *             radial_map_full must solve some of them (those radial_map left NaN)
  *   w_out, h_out   output grid size
  *   origin, step   undistorted point of output pixel p: origin + step * p
  *   center         distortion centre c (pixels)
@@ -178,6 +196,18 @@ ALWAYS_INLINE cells8 load_cells8(__global const double4 *cells, const int8 j)
     return c;
 }
 
+/* The even records of the eight lanes: lambda_j, its difference to lambda_j+1, the slope. */
+ALWAYS_INLINE double8 load_cells8_even(__global const double2 *cells, const int8 j, double8 *dlam,
+                                       double8 *slope)
+{
+    const double2 c0 = cells[j.s0], c1 = cells[j.s1], c2 = cells[j.s2], c3 = cells[j.s3];
+    const double2 c4 = cells[j.s4], c5 = cells[j.s5], c6 = cells[j.s6], c7 = cells[j.s7];
+    const float16 rest = as_float16((double8)(c0.y, c1.y, c2.y, c3.y, c4.y, c5.y, c6.y, c7.y));
+    *dlam = convert_double8(rest.even);
+    *slope = convert_double8(rest.odd);
+    return (double8)(c0.x, c1.x, c2.x, c3.x, c4.x, c5.x, c6.x, c7.x);
+}
+
 /* Undistorted radius g(rho) (common.clh) of eight radii. */
 ALWAYS_INLINE double8 undistorted_radius8(__constant const double *k, const double8 rho)
 {
@@ -192,23 +222,19 @@ ALWAYS_INLINE double8 undistorted_radius8(__constant const double *k, const doub
 #endif
 }
 
-/* The eight map entries of a work-item and their flags (1: radial_map_full solves the pixel),
- * stored from pixel i0 of the map on; n lanes are inside the row. */
-ALWAYS_INLINE void store_radial8(__global float *map, __global uchar *slow, const int i0,
+/* The eight map entries of a work-item (NaN where not fast) and its group flag (1: some pixel
+ * of the eight is left to radial_map_full), stored from pixel i0 of the map and at *flag;
+ * n lanes are inside the row. */
+ALWAYS_INLINE void store_radial8(__global float *map, __global uchar *flag, const int i0,
                                  const int n, const double2 center, const double8 lam,
                                  const double8 dx, const double dy, const long8 fast)
 {
     store_map8(map + 2 * i0, convert_float8(center.x + lam * dx),
                convert_float8(center.y + lam * dy), n);
-    const uchar8 flags = convert_uchar8(fast + 1);          /* fast: -1 -> 0, else 0 -> 1 */
-    if (n >= LANES) {
-        vstore8(flags, 0, slow + i0);
-        return;
-    }
-    const uchar f[8] = {flags.s0, flags.s1, flags.s2, flags.s3, flags.s4, flags.s5, flags.s6,
-                        flags.s7};
-    for (int m = 0; m < n; ++m)
-        slow[i0 + m] = f[m];
+    const long8 left = ~fast;
+    const long any = (left.s0 | left.s1 | left.s2 | left.s3) | (left.s4 | left.s5 | left.s6
+                                                                  | left.s7);
+    *flag = any != 0 ? 1 : 0;
 }
 
 /* Work-item (i, y) maps the LANES output pixels x = LANES i .. LANES i + LANES - 1 of row y in
@@ -243,34 +269,37 @@ __kernel void radial_map(__global float *map, __global uchar *slow, const int w_
      * converged to it */
     const long8 fast = fabs(f) <= 1e-7 * fmax(1.0, rh);
     const double8 lam = select((double8)(NAN), rho / rh, fast);
-    store_radial8(map, slow, py * w_out + px0, w_out - px0, center, lam, dx, dy, fast);
+    store_radial8(map, slow + py * get_global_size(0) + get_global_id(0), py * w_out + px0,
+                  w_out - px0, center, lam, dx, dy, fast);
 }
 
-/* The full selection for the pixels radial_map flagged; arguments as radial_map's. Work-item
- * (i, y) scans FULL_SPAN pixels of row y (few are flagged: a tight scalar scan beats one
- * work-item per pixel). */
+/* The full selection for the pixels radial_map left (NaN in a flagged group); arguments as
+ * radial_map's, n_groups the flags per row. Work-item (i, y) scans FULL_SPAN pixels of row y
+ * (a multiple of LANES; few are left: a tight scalar scan beats one work-item per pixel). */
 #ifndef FULL_SPAN
 #define FULL_SPAN 64
 #endif
-__kernel void radial_map_full(__global float2 *map, __global const uchar *slow, const int w_out,
-                              const int h_out, const double2 origin, const double step,
+__kernel void radial_map_full(__global float2 *map, __global const uchar *slow, const int n_groups,
+                              const int w_out, const int h_out, const double2 origin,
+                              const double step,
                               const double2 center, __constant const double *k,
                               __constant const double4 *iv, const int n_iv,
                               const double lambda_max)
 {
-    const int x0 = get_global_id(0) * FULL_SPAN;
+    const int g0 = get_global_id(0) * (FULL_SPAN / LANES);
     const int py = get_global_id(1);
     if (py >= h_out)
         return;
-    const int x1 = min(x0 + FULL_SPAN, w_out);
-    __global const uchar *row = slow + py * w_out;
-    for (int px = x0; px < x1; ++px) {
-        /* eight flags at a time where they are all clear */
-        if ((px & 7) == (x0 & 7) && px + 8 <= x1 && as_ulong(vload8(0, row + px)) == 0UL) {
-            px += 7;
+    const int x1 = min((g0 + FULL_SPAN / LANES) * LANES, w_out);
+    __global const uchar *row = slow + py * n_groups;
+    __global const float *mrow = (__global const float *)(map + py * w_out);
+    for (int px = g0 * LANES; px < x1; ++px) {
+        /* a group of LANES pixels at a time where none is left */
+        if (px % LANES == 0 && !row[px / LANES]) {
+            px += LANES - 1;
             continue;
         }
-        if (!row[px])
+        if (!isnan(mrow[2 * px]))
             continue;
         const double2 d = origin + step * (double2)((double)px, (double)py) - center;
         const double rh = length(d);
@@ -322,12 +351,12 @@ __kernel void radial_table_even(__global double *table, __global int *which, con
     which[j] = (j == 0) ? -1 : m;
 }
 
-/* radial_map for even models: arguments as radial_map's, the table and du in u = rh^2; eight
- * pixels per work-item, as radial_map. */
+/* radial_map for even models: arguments as radial_map's, the table and du in u = rh^2, the
+ * cells radial_table_cells_even's; eight pixels per work-item, as radial_map. */
 __kernel void radial_map_even(__global float *map, __global uchar *slow, const int w_out,
                               const int h_out, const double2 origin, const double step,
                               const double2 center, __constant const double *k,
-                              __global const double4 *cells, const int n_table,
+                              __global const double2 *cells, const int n_table,
                               const double du, const double inv_du)
 {
     const int px0 = get_global_id(0) * LANES, py = get_global_id(1);
@@ -339,11 +368,12 @@ __kernel void radial_map_even(__global float *map, __global uchar *slow, const i
     const double8 t = table_position8(u2 * inv_du, n_table);
     const int8 j = convert_int8(t);
     const double8 a = t - convert_double8(j);
-    const cells8 c = load_cells8(cells, j);
+    double8 dlam, slope;
+    const double8 lam0 = load_cells8_even(cells, j, &dlam, &slope);
     /* linear guess (lambda is smooth in u for an even model), one Newton step with the
      * table's slope; accepted when the guess's relative residual is below 1e-7 (NaN: the
      * cell's ends chose different intervals) */
-    double8 lam = (1.0 - a) * c.x + a * c.z;
+    double8 lam = lam0 + a * dlam;
     /* F(lambda, u) of even_residual, eight lanes */
     const double8 w = lam * lam * u2;
     double8 p = (double8)(k[2 * ((NCOEF - 1) / 2)]);
@@ -355,8 +385,8 @@ __kernel void radial_map_even(__global float *map, __global uchar *slow, const i
 #else
     const double8 f = p - lam;
 #endif
-    lam -= f * c.y;
+    lam -= f * slope;
     const long8 fast = fabs(f) <= 1e-7;
-    store_radial8(map, slow, py * w_out + px0, w_out - px0, center,
-                  select((double8)(NAN), lam, fast), dx, dy, fast);
+    store_radial8(map, slow + py * get_global_size(0) + get_global_id(0), py * w_out + px0,
+                  w_out - px0, center, select((double8)(NAN), lam, fast), dx, dy, fast);
 }

@@ -39,19 +39,21 @@ def build(u):
     n = RADIUS_TABLE_SIZE
     # table spacing: in rh, or in rh^2 for an even model (covering the farthest corner)
     dr = (r_max ** 2 if even else r_max) * (1 + 1e-9) / (n - 2)
-    table, which, cells = u.empty(n * 16), u.empty(n * 4), u.empty(n * 32)
+    table, which, cells = u.empty(n * 16), u.empty(n * 4), u.empty(n * (16 if even else 32))
     common = (k_buf, iv_buf, np.int32(iv.shape[0]), np.float64(LAMBDA_MAX))
     suffix = "_even" if even else ""
     u.run(u.kernel("radial_map.cl", "radial_table" + suffix, **defines), (round_up(n, 64),),
           (64,), table, which, np.int32(n), np.float64(dr), *common, label="radial_table")
-    u.run(u.kernel("radial_map.cl", "radial_table_cells"), (round_up(n, 64),), (64,),
+    u.run(u.kernel("radial_map.cl", "radial_table_cells" + suffix), (round_up(n, 64),), (64,),
           table, which, cells, np.int32(n), label="radial_table_cells")
-    slow = u.scratch((h, w), np.uint8)
+    groups = round_up(-(-w // LANES), 8)          # the map kernels' work-items per row
+    slow = u.scratch((h, groups), np.uint8)
     geometry = (np.int32(w), np.int32(h), cltypes.make_double2(*origin), np.float64(step),
                 cltypes.make_double2(*model.center), k_buf)
     u.run(u.kernel("radial_map.cl", "radial_map" + suffix, **defines),
-          (round_up(-(-w // LANES), 8), h), (8, 1), u.buffer, slow, *geometry, cells,
+          (groups, round_up(h, 8)), (8, 8), u.buffer, slow, *geometry, cells,
           np.int32(n), np.float64(dr), np.float64(1.0 / dr), label="radial_map")
     u.run(u.kernel("radial_map.cl", "radial_map_full", FULL_SPAN=FULL_SPAN, **defines),
-          (round_up(-(-w // FULL_SPAN), 8), h), (8, 1), u.buffer, slow, *geometry, iv_buf,
-          np.int32(iv.shape[0]), np.float64(LAMBDA_MAX), label="radial_map_full")
+          (round_up(-(-w // FULL_SPAN), 8), h), (8, 1), u.buffer, slow, np.int32(groups),
+          *geometry, iv_buf, np.int32(iv.shape[0]), np.float64(LAMBDA_MAX),
+          label="radial_map_full")

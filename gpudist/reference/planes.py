@@ -4,7 +4,7 @@ import numpy as np
 
 
 def scale_map(luma_map, plane_size, sub, offset):
-    """(hc, wc, 2) float64 map of a subsampled plane from the luma map (planes.cl scale_map):
+    """(hc, wc, 2) float64 map of a subsampled plane from the luma map (plane_map.cl scale_map):
     chroma sample (i, j) sits at luma position P = (sx i + ox, sy j + oy); its source is the
     luma map at P (bilinear, linear extrapolation past the last row/column, zero-weight
     neighbours ignored) taken to chroma coordinates ((X - ox) / sx, (Y - oy) / sy)."""

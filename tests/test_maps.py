@@ -1,0 +1,95 @@
+"""The map layer (gpudist.maps): DistortionMap as a value the resamplers take, the builders'
+eight-pixel work-items at row ends, plane maps, and the families it refuses."""
+import numpy as np
+import pytest
+
+from gpudist import CameraModel, RadialModel
+from gpudist import reference as ref
+from gpudist.maps import DistortionMap
+from gpudist.undistort import Undistorter
+
+#: a width that is no multiple of the kernels' eight pixels per work-item
+SIZE = (61, 23)
+C = ((SIZE[0] - 1) / 2 + 1.5, (SIZE[1] - 1) / 2 - 1.0)
+RADIAL = {
+    "even": RadialModel(C, [1.0, 0.0, 4e-4, 0.0, 1e-7]),
+    "odd": RadialModel(C, [1.0, 2e-3, 4e-4]),
+    "division": RadialModel(C, [1.0, 0.0, 1e-4], kind="division"),
+}
+K = np.array([[40.0, 0.0, 31.0], [0.0, 41.0, 11.5], [0.0, 0.0, 1.0]])
+CAMERA = {
+    "5 terms": CameraModel(K, [-0.3, 0.1, 0.001, -0.002, 0.01], SIZE),
+    "14 terms": CameraModel(K, [-0.3, 0.1, 0.001, -0.002, 0.01, 0.02, 0.01, 0.003, 0.001,
+                                -0.002, 0.0015, 0.0005, 0.01, -0.02], SIZE),
+}
+
+
+@pytest.mark.parametrize("name", sorted(RADIAL))
+def test_radial_map_matches_twin_to_the_last_pixel_of_a_row(name, device):
+    model = RADIAL[name]
+    m = DistortionMap(model, SIZE, device=device).host()
+    twin = ref.radial_map(model, SIZE)
+    assert np.array_equal(np.isfinite(m).all(axis=2), np.isfinite(twin).all(axis=2))
+    ok = np.isfinite(twin).all(axis=2)
+    assert ok[:, -1].any()
+    assert np.abs(m[ok] - twin[ok]).max() < 1e-4
+
+
+@pytest.mark.parametrize("name", sorted(CAMERA))
+def test_camera_map_matches_twin_to_the_last_pixel_of_a_row(name, device):
+    model = CAMERA[name]
+    dm = DistortionMap(model, SIZE, device=device)
+    m, twin = dm.host(), ref.camera_map(model, SIZE, dm.new_camera_matrix)
+    assert np.array_equal(np.isnan(m), np.isnan(twin))
+    ok = np.isfinite(twin)
+    assert np.all(np.abs(m[ok] - twin[ok]) <= 1e-6 * np.abs(twin[ok]) + 1e-6)
+
+
+def test_host_map_is_read_only_and_read_once(device):
+    dm = DistortionMap(RADIAL["even"], SIZE, device=device)
+    m = dm.host()
+    assert m is dm.host() and not m.flags.writeable
+    assert m.shape == (SIZE[1], SIZE[0], 2) and m.dtype == np.float32
+    assert np.array_equal(dm.valid, np.isfinite(m).all(axis=2))
+
+
+def test_undistorter_is_its_map_and_resampler_on_one_queue(device, rng):
+    u = Undistorter(RADIAL["even"], SIZE, interpolation="cubic", fill=7, device=device)
+    dm = u.distortion_map
+    assert u.map is dm.host() and (u.origin, u.step) == (dm.origin, dm.step)
+    assert u.resampler.queue is dm.queue is u.queue
+    frame = rng.random((SIZE[1], SIZE[0]), dtype=np.float32) * 255
+    expect = ref.remap(frame, u.map.astype(np.float64), "cubic", 7)
+    np.testing.assert_allclose(u(frame), expect, atol=2e-3)
+
+
+def test_plane_map_is_the_twins_scale_map(device):
+    dm = DistortionMap(RADIAL["odd"], SIZE, device=device)
+    plane = dm.plane((1, 1), (0.0, 0.5))
+    assert plane is dm.plane((1, 1), (0.0, 0.5))
+    assert plane.size == (31, 12) and plane.src_size == (31, 12)
+    twin = ref.scale_map(dm.host().astype(np.float64), plane.size, (2, 2), (0.0, 0.5))
+    got = plane.host()
+    ok = np.isfinite(twin).all(axis=2)
+    assert np.array_equal(np.isfinite(got).all(axis=2), ok)
+    assert np.abs(got[ok] - twin[ok]).max() < 1e-3
+    assert dm.plane((0, 0)).buffer is dm.buffer
+
+
+def test_a_model_without_builder_is_refused(device):
+    with pytest.raises(TypeError, match="expected one of RadialModel, CameraModel"):
+        DistortionMap(object(), SIZE, device=device)
+
+
+def test_plane_engine_takes_a_distortion_map(device):
+    av = pytest.importorskip("av")
+    from gpudist.video.planes import PlaneEngine
+    model = RADIAL["even"]
+    size = (64, 32)
+    frame = av.VideoFrame(*size, "yuv420p")
+    for p in frame.planes:
+        p.update(np.random.default_rng(1).integers(0, 256, p.buffer_size, dtype=np.uint8))
+    a = PlaneEngine(DistortionMap(model, size, device=device), "yuv420p", fill=16)(frame)
+    b = PlaneEngine(Undistorter(model, size, fill=16, device=device), "yuv420p")(frame)
+    for pa, pb in zip(a.planes, b.planes):
+        assert bytes(pa) == bytes(pb)
