@@ -110,20 +110,8 @@ class Undistorter(Engine):
         return self.resampler.check_frame(frame)
 
     def __call__(self, frame, out=None):
-        """Undistort one frame (:meth:`FrameResampler.__call__`).
-
-        Parameters
-        ----------
-        frame : (h, w) or (h, w, C) uint8, uint16 or float32, C in {1, 3, 4}
-        out : array like the result, optional
-            Written in place when given.
-
-        Returns
-        -------
-        (h, w[, C]) array of the input's dtype and channels.
-
-        Calls from several threads are served one at a time.
-        """
+        """Undistort one (h, w) or (h, w, C) frame, into ``out`` when given; returns an array
+        of the input's dtype and channels (see :meth:`FrameResampler.__call__`)."""
         return self.resampler(frame, out)
 
     def frames(self, frames, depth=2):
