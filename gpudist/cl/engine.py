@@ -40,16 +40,26 @@ class Engine:
     profile : bool
         Record the duration of every kernel run through :meth:`run` in ``self.events`` (kept
         until cleared: meant for measuring, not for long runs).
+    like : Engine or None
+        Work beside this engine: its device, context, queue and profile record (one in-order
+        queue: what it enqueued is done before what this engine enqueues). A profiling engine
+        beside a non-profiling one gets its own queue. ``device`` is then ignored.
     """
 
-    def __init__(self, device=None, profile=False):
-        self.device_info, self.context = default_context(device)
+    def __init__(self, device=None, profile=False, like=None):
+        if like is None:
+            self.device_info, self.context = default_context(device)
+        else:
+            self.device_info, self.context = like.device_info, like.context
         self.device = self.device_info.device
+        self.has_fp64 = self.device_info.fp64
+        if like is not None and (like.profile or not profile):
+            self.queue, self.profile, self.events = like.queue, like.profile, like.events
+            return
         props = cl.command_queue_properties.PROFILING_ENABLE if profile else 0
         self.queue = cl.CommandQueue(self.context, properties=props)
         self.profile = bool(profile)
         self.events = []
-        self.has_fp64 = self.device_info.fp64
 
     # -- programs ---------------------------------------------------------------------------
     def program(self, name, **defines):
@@ -99,6 +109,17 @@ class Engine:
     def empty(self, nbytes):
         """An uninitialised read-write device buffer of ``nbytes`` (at least 1)."""
         return cl.Buffer(self.context, cl.mem_flags.READ_WRITE, size=max(int(nbytes), 1))
+
+    def host_backed(self, shape, dtype):
+        """``(array, buffer)``: a read-write device buffer for an array of ``shape`` and
+        ``dtype``. On host-unified devices (PoCL on the CPU) the buffer wraps a fresh numpy
+        ``array`` (no copy either way, and memory from the host's allocator, reused as
+        numpy's is); elsewhere ``array`` is None and the buffer is device memory."""
+        if not self.device.host_unified_memory:
+            return None, self.empty(int(np.prod(shape)) * np.dtype(dtype).itemsize)
+        array = np.empty(shape, dtype=dtype)
+        mf = cl.mem_flags
+        return array, cl.Buffer(self.context, mf.READ_WRITE | mf.USE_HOST_PTR, hostbuf=array)
 
     def finish(self):
         self.queue.finish()
