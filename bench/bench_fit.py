@@ -1,7 +1,7 @@
 """Benchmark of line-based estimation (gpudist.fit).
 
-1. The energies over 10M points (1,000 lines of 10,000): LineSet.energy (OpenCL moments
-   kernel + host finish) against vectorised float64 numpy evaluations of the same energy
+1. The energies over 10M points (1,000 lines of 10,000): LineSet.energy (the thread's
+   LineMoments engine: OpenCL moments kernel + host finish) against vectorised float64 numpy evaluations of the same energy
    (gpudist.reference.line_energy, two-pass; and a one-pass shifted-sums variant), values
    checked equal to 1e-9 relative before timing.
 2. The whole fit with centre optimisation on the real IPOL 130 line files (skipped when
@@ -21,6 +21,7 @@ import timing  # noqa: E402
 
 from gpudist import reference  # noqa: E402
 from gpudist.fit import LineSet, fit_lines, read_lines  # noqa: E402
+from gpudist.fit.moments import LineMoments, line_moments  # noqa: E402
 from gpudist.models import RadialModel  # noqa: E402
 
 DATA = Path(__file__).resolve().parents[1].parent / "shared" / "data" / "lines_ipol130"
@@ -61,6 +62,8 @@ def bench_energy(n_lines, n_per_line, repeats):
         lines.append(pts + rng.normal(0, 0.5, pts.shape))
     t0 = time.perf_counter()
     ls = LineSet(lines)
+    engine = line_moments()
+    engine.upload(ls)
     pack_ms = (time.perf_counter() - t0) * 1e3
     model = RadialModel((1003.0, 748.0), [1, 0, 2.5e-7, 0, 1.2e-13])
     results = {}
@@ -87,11 +90,11 @@ def bench_energy(n_lines, n_per_line, repeats):
     times = timing.interleaved(workloads, repeats=repeats, warmup=1)
     med = timing.medians(times)
     timing.report(f"energy ({kind}) over {ls.n_points:,} points in {n_lines} lines; "
-                  f"device {ls.device_info.describe()}", med, baseline="opencl LineSet.energy")
+                  f"device {engine.device_info.describe()}", med, baseline="opencl LineSet.energy")
     # kernel time alone, from profiling events
-    prof = LineSet(lines, profile=True)
+    prof = LineMoments(profile=True)
     for _ in range(3):
-        prof.energy(model, kind)
+        prof.energy(ls, model, kind)
     kernel_ms = float(np.median([ms for _, ms in prof.log_profile()]))
     speedup = {name: med[name] / med["opencl LineSet.energy"] for name in med}
     print(f"  kernel alone (profiling events): {kernel_ms:.2f} ms; packing + upload "

@@ -4,6 +4,7 @@ import pytest
 from numpy.polynomial import polynomial as P
 
 from gpudist.fit import LineSet
+from gpudist.fit.moments import line_moments
 from gpudist.fit import algebraic as al
 from gpudist.fit.synthetic import synthetic_lines
 from gpudist.models import RadialModel
@@ -113,7 +114,7 @@ def test_tensor_matches_device_energy():
     true = RadialModel((400.0, 300.0), [1, 0, 3e-7, 0, 1e-13])
     ls = LineSet(synthetic_lines(true, (800, 600), 8, 60, noise=0.5, seed=1))
     c, a = np.array([400.0, 300.0]), 250.0
-    t = al.quartic_tensor(ls.basis_covariances(c, a, (0, 2, 4)))
+    t = al.quartic_tensor(line_moments().basis_covariances(ls, c, a, (0, 2, 4)))
     for th in ([1, 0, 0], [1, 0.05, -0.01], [1, -0.2, 0.3]):
         m = RadialModel(c, [1, 0, th[1] / a ** 2, 0, th[2] / a ** 4])
         assert al.evaluate_tensor(t, th) * a ** 4 == pytest.approx(ls.energy(m, "algebraic"),
@@ -132,7 +133,7 @@ def test_minimise_recovers_noise_free_model(params):
         coeffs[e] = k[e] / a ** e
     true = RadialModel(c, coeffs)
     ls = LineSet(synthetic_lines(true, (800, 600), 12, 80, seed=3))
-    t = al.quartic_tensor(ls.basis_covariances(c, a, (0,) + params))
+    t = al.quartic_tensor(line_moments().basis_covariances(ls, c, a, (0,) + params))
     res = al.minimise(t)
     assert res.determined
     assert np.allclose(res.theta[1:], [k[e] for e in params], rtol=1e-6, atol=1e-9)
@@ -146,7 +147,7 @@ def test_minimise_flat_energy_is_undetermined():
     t_ = np.linspace(-200, 200, 40)[:, None]
     radial = [c + t_ * [[0.6, 0.8]], c + t_ * [[1.0, 0.0]]]
     ls = LineSet(radial)
-    cov = ls.basis_covariances(c, 200.0, (0, 2, 4))
+    cov = line_moments().basis_covariances(ls, c, 200.0, (0, 2, 4))
     t = al.quartic_tensor(cov)
     res = al.minimise(t, scale_ref=float(np.mean(np.abs(cov)) ** 2))
     assert not res.determined and "no distortion information" in res.message
@@ -156,7 +157,7 @@ def test_minimise_flat_energy_is_undetermined():
 def test_minimise_reports_when_nothing_is_invertible():
     true = RadialModel((400.0, 300.0), [1, 0, 3e-7])
     ls = LineSet(synthetic_lines(true, (800, 600), 8, 60, seed=2))
-    t = al.quartic_tensor(ls.basis_covariances((400.0, 300.0), 250.0, (0, 2)))
+    t = al.quartic_tensor(line_moments().basis_covariances(ls, (400.0, 300.0), 250.0, (0, 2)))
     res = al.minimise(t, accept=lambda theta: False)
     assert not res.determined and "invertible" in res.message
 

@@ -5,7 +5,7 @@ import pytest
 
 from gpudist import reference
 from gpudist.fit import LineSet
-from gpudist.fit.lineset import POINTS_PER_ITEM, WG
+from gpudist.fit.moments import POINTS_PER_ITEM, WG, LineMoments, line_moments
 from gpudist.models import RadialModel
 
 MODELS = [RadialModel((500.3, 400.7), [1.0]),
@@ -29,7 +29,7 @@ def _random_lines(rng, n_lines=12, most=5000):
 @pytest.mark.parametrize("model", MODELS, ids=lambda m: f"{m.kind}{m.coeffs.size}")
 def test_covariances_match_reference(rng, model):
     ls = LineSet(_random_lines(rng))
-    got = ls.covariances(model)
+    got = line_moments().covariances(ls, model)
     want = reference.line_covariances(ls.points, ls.offsets, model)
     scale = np.abs(want).max(axis=(1, 2))[:, None, None]
     assert np.all(np.abs(got - want) <= 1e-12 * scale)
@@ -47,7 +47,7 @@ def test_energies_match_reference(rng, model, kind):
 @pytest.mark.parametrize("exponents", [(0, 2), (0, 2, 4), (0, 1, 2, 3), (0, 2, 4, 6)])
 def test_basis_covariances_match_reference(rng, exponents):
     ls = LineSet(_random_lines(rng, 6, 3000))
-    got = ls.basis_covariances((500.0, 400.0), 350.0, exponents)
+    got = line_moments().basis_covariances(ls, (500.0, 400.0), 350.0, exponents)
     want = reference.basis_covariances(ls.points, ls.offsets, (500.0, 400.0), 350.0, exponents)
     assert got.shape == (len(ls), 2 * len(exponents), 2 * len(exponents))
     scale = np.abs(want).max(axis=(1, 2))[:, None, None]
@@ -62,7 +62,7 @@ def test_long_line_far_from_origin_keeps_precision(rng):
     pts = np.column_stack([3000 + t, 3100 + 0.01 * rng.standard_normal(n)])
     ls = LineSet([pts])
     model = RadialModel((0.0, 0.0), [1.0])
-    got = ls.covariances(model)[0]
+    got = line_moments().covariances(ls, model)[0]
     ref = np.cov(pts.T, bias=True)
     assert abs(got[1, 1] - ref[1, 1]) <= 1e-10 * ref[1, 1]
     assert abs(got[0, 1] - ref[0, 1]) <= 1e-8 * np.sqrt(ref[0, 0] * ref[1, 1])
@@ -74,10 +74,10 @@ def test_buffers_reused_and_inputs_untouched(rng):
     lines = _random_lines(rng, 4, 500)
     copies = [a.copy() for a in lines]
     ls = LineSet(lines)
-    buf = ls._pts_buf
     e1 = ls.energy(MODELS[1], "point")
+    buf = line_moments()._packed[ls].points
     e2 = ls.energy(MODELS[2], "point")
-    assert ls._pts_buf is buf and e1 != e2
+    assert line_moments()._packed[ls].points is buf and e1 != e2
     assert ls.energy(MODELS[1], "point") == e1
     for a, b in zip(lines, copies):
         assert np.array_equal(a, b)
@@ -105,21 +105,48 @@ def test_energy_definitions_on_known_lines():
 def test_basis_covariances_refuse_bad_centre_and_scale(rng):
     ls = LineSet(_random_lines(rng, 2, 100))
     with pytest.raises(ValueError, match="center: expected finite"):
-        ls.basis_covariances((np.nan, 0.0), 1.0, (0, 2))
+        line_moments().basis_covariances(ls, (np.nan, 0.0), 1.0, (0, 2))
     with pytest.raises(ValueError, match="scale: expected a positive"):
-        ls.basis_covariances((0.0, 0.0), np.inf, (0, 2))
+        line_moments().basis_covariances(ls, (0.0, 0.0), np.inf, (0, 2))
 
 
 def test_work_group_fits_local_memory(rng, monkeypatch):
     """Many coefficients: the reduction buffer (NLANE doubles per work-item) is kept within
     the device's local memory by a smaller work-group, with the same moments."""
-    from gpudist.fit import lineset
+    from gpudist.fit import moments as lineset
     assert lineset.work_group_size(27, 48 * 1024) == WG
     assert lineset.work_group_size(119, 48 * 1024) == 32          # 7 basis terms: 119 lanes
     assert lineset.work_group_size(27, 48 * 1024, max_work_group=16) == 16
     ls = LineSet(_random_lines(rng, 4, 3000))
     want = reference.basis_covariances(ls.points, ls.offsets, (500.0, 400.0), 350.0, (0, 2, 4))
     monkeypatch.setattr(lineset, "work_group_size", lambda *a: 8)
-    got = ls.basis_covariances((500.0, 400.0), 350.0, (0, 2, 4))
+    got = line_moments().basis_covariances(ls, (500.0, 400.0), 350.0, (0, 2, 4))
     scale = np.abs(want).max(axis=(1, 2))[:, None, None]
     assert np.all(np.abs(got - want) <= 1e-12 * scale)
+
+
+def test_one_engine_per_thread_reused_across_line_sets_and_fits(rng):
+    """LineSet is plain data; the moments engine (context, queue, kernels) is made once per
+    thread and device, each LineSet uploaded once while it lives."""
+    import threading
+    from dataclasses import FrozenInstanceError
+
+    from gpudist.fit import fit_lines
+    ls = LineSet(_random_lines(rng, 3, 200))
+    with pytest.raises(FrozenInstanceError):
+        ls.points = None
+    assert not ls.points.flags.writeable and not hasattr(ls, "queue")
+    eng = line_moments()
+    assert isinstance(eng, LineMoments) and line_moments() is eng
+    queue = eng.queue
+    true = RadialModel((500.0, 400.0), [1, 0, 1e-7])
+    from gpudist.fit.synthetic import synthetic_lines
+    lines = synthetic_lines(true, (1000, 800), 8, 40, noise=0.1, seed=4)
+    for _ in range(2):
+        fit_lines(lines, image_size=(1000, 800))
+    assert line_moments() is eng and eng.queue is queue
+    other = []
+    worker = threading.Thread(target=lambda: other.append(line_moments()))
+    worker.start()
+    worker.join()
+    assert other[0] is not eng and other[0].energy(ls, true) == eng.energy(ls, true)

@@ -1,6 +1,6 @@
 """The engine base class: one device, its context and queue, its programs and its buffers.
 
-After silx's ``OpenclProcessing``: the subclasses (Undistorter, LineSet, ...) keep their device
+After silx's ``OpenclProcessing``: the subclasses (Undistorter, LineMoments, ...) keep their device
 buffers resident and call their kernels through this layer; none of them creates contexts.
 """
 import threading

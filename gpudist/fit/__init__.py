@@ -1,5 +1,5 @@
-"""Line-based distortion estimation: LineSet and its energies (device), the seed's algebraic
-step (host), least-squares refinement with the centre, fit_lines."""
+"""Line-based distortion estimation: LineSet (data) and the LineMoments engine of its energies
+(device), the seed's algebraic step (host), least-squares refinement with the centre, fit_lines."""
 from .fit import FitResult, fit_lines, zoom_factor
 from .io import read_lines, write_lines
 from .lineset import LineSet

@@ -3,6 +3,7 @@ step, the centre search, least-squares refinement, the zoom factor -- and its re
 """
 import numbers
 import time
+from dataclasses import dataclass, field
 
 import numpy as np
 
@@ -12,8 +13,9 @@ from ..models.radial import KINDS, RadialModel
 from . import algebraic
 from .lineset import LineSet
 from .measure import corner_shift, unit_model
+from .moments import line_moments
 from .refine import LOSSES, distances_px, refine, robust_cost
-from .result import FitResult, _result, undetermined_result  # noqa: F401
+from .result import FitResult, undetermined_result  # noqa: F401  (undetermined_result: autofit)
 
 #: the coarse centre search: a GRID x GRID pattern of algebraic solves, spacing min(w, h) / 16
 CENTER_GRID = 5
@@ -100,15 +102,55 @@ def division_from_polynomial(model, r_max, exponents, samples=256):
     return k / colscale
 
 
-def _algebraic_at(ls, center, exponents, size):
-    """The algebraic step at a fixed centre: (model (pixels, unzoomed), AlgebraicResult, A)."""
+@dataclass
+class Candidate:
+    """A model fit_lines tried: the algebraic step at one centre and, once refined, the
+    least-squares refinement started from it."""
+    score: float                # the objective per point, pixels^2; inf: refused
+    model: RadialModel          # the refined model, else the algebraic one (pixels, unzoomed)
+    algebraic: RadialModel      # the algebraic step's solution at this centre
+    solve: object               # its algebraic.AlgebraicResult
+    scale: float                # A, pixels per normalised unit (seed section 5)
+    refined: dict = None        # refine()'s output; None before refinement
+
+    @property
+    def usable(self):
+        return bool(np.isfinite(self.score))
+
+    @property
+    def at_bound(self):
+        """The refined centre ended on a face of the centre box."""
+        return bool(self.refined is not None and self.refined["at_bound"])
+
+
+@dataclass
+class _Problem:
+    """One fit_lines call: its checked arguments, the engine, and what the steps note."""
+    ls: LineSet
+    engine: object              # moments.LineMoments
+    size: tuple
+    kind: str
+    loss: str
+    exponents: tuple
+    optimize_center: bool
+    center_search: str
+    c0: np.ndarray              # the start (moved into the box)
+    box: tuple = None           # the centre box (lo, hi), pixels, or None
+    notes: list = field(default_factory=list)
+    centres_tried: int = 0
+    nfev: int = 0
+
+
+def _algebraic_at(prob, center):
+    """The algebraic step at a fixed centre: a Candidate (its model pixels, unzoomed)."""
+    ls, exponents, size = prob.ls, prob.exponents, prob.size
     center = np.asarray(center, dtype=np.float64)
     d = ls.points - center
     scale = float(np.sqrt(np.mean(np.sum(d * d, axis=1))))     # RMS radius A (seed sec. 5)
     if not scale > 0:
         scale = 1.0
     r_max = far_radius(center, size)
-    cov = ls.basis_covariances(center, scale, (0,) + exponents)
+    cov = prob.engine.basis_covariances(ls, center, scale, (0,) + exponents)
     t_tensor = algebraic.quartic_tensor(cov)
     nb = len(exponents) + 1
     fro = lambda m: np.sqrt(np.sum(m * m, axis=(1, 2)))             # noqa: E731
@@ -124,21 +166,21 @@ def _algebraic_at(ls, center, exponents, size):
 
     res = algebraic.minimise(t_tensor, accept=accept, scale_ref=scale_ref)
     model = RadialModel(center, _pixel_coeffs(exponents, res.theta[1:], scale), image_size=size)
-    return model, res, scale
+    score = _score(prob, model, res.theta[1:], scale) if res.usable else np.inf
+    return Candidate(score, model, model, res, scale)
 
 
-def _score(ls, model, size, loss, k_norm=None, scale=None, exponents=None, distances=None):
+def _score(prob, model, k_norm, scale):
     """Scale-fair comparison of models: the refinement's objective per point for the model
     zoomed to the source's resolution (pixels^2). Linear loss: the device point energy;
     robust losses: the robust cost of the host point-to-line distances."""
-    s = zoom_factor(model, size)
-    if loss == "linear" and distances is None:
-        return ls.energy(zoomed(model, s), kind="point")
-    if distances is None:
-        distances = distances_px(ls.points, ls.offsets, model.center, scale, exponents, k_norm,
-                                 model.kind)
+    s = zoom_factor(model, prob.size)
+    if prob.loss == "linear":
+        return prob.engine.energy(prob.ls, zoomed(model, s), kind="point")
+    distances = distances_px(prob.ls.points, prob.ls.offsets, model.center, scale,
+                             prob.exponents, k_norm, model.kind)
     # a zoom by s scales the undistorted distances by s
-    return robust_cost(np.asarray(distances) * s, loss)
+    return robust_cost(np.asarray(distances) * s, prob.loss)
 
 
 def _center_bound(value):
@@ -149,6 +191,158 @@ def _center_bound(value):
         raise ValueError(f"center_bound: expected a positive fraction of the image size or "
                          f"None, got {value!r}")
     return float(value)
+
+
+def _problem(lines, image_size, center, optimize_center, kind, params, zoom, loss, device,
+             center_bound, center_search):
+    """fit_lines' arguments checked (in this order: the messages name the first bad one)."""
+    size = as_size(image_size, "image_size")
+    kind = choice(kind, "kind", KINDS)
+    loss = choice(loss, "loss", LOSSES)
+    center_search = choice(center_search, "center_search", CENTER_SEARCHES)
+    exponents = _params(params)
+    for flag, value in (("optimize_center", optimize_center), ("zoom", zoom)):
+        if not isinstance(value, (bool, np.bool_)):
+            raise TypeError(f"{flag}: expected a bool, got {value!r}")
+    bound = _center_bound(center_bound)
+    ls = lines if isinstance(lines, LineSet) else LineSet(lines)
+    points_in_frame(ls.points, size, "lines")
+    w, h = size
+    mid = np.array([(w - 1) / 2.0, (h - 1) / 2.0])
+    c0 = mid if center is None else as_finite_vector(center, "center", length=2)
+    prob = _Problem(ls, line_moments(device), size, kind, loss, exponents,
+                    bool(optimize_center), center_search, c0)
+    if optimize_center and bound is not None:
+        prob.box = (mid - bound * np.array([w, h]), mid + bound * np.array([w, h]))
+        inside = np.clip(c0, *prob.box)
+        if not np.array_equal(inside, c0):
+            prob.notes.append(f"the start ({c0[0]:.1f}, {c0[1]:.1f}) lies outside the centre "
+                              f"bound (image centre +- {bound:g} of its size); started from "
+                              f"({inside[0]:.1f}, {inside[1]:.1f})")
+            prob.c0 = inside
+    return prob
+
+
+def _algebraic_candidates(prob):
+    """The algebraic step at every centre tried (the coarse grid when the centre is free and
+    searched so, else the start alone), best score first."""
+    c0 = prob.c0
+    if prob.optimize_center and prob.center_search == "grid":
+        step = min(prob.size) / 16.0
+        offs = (np.arange(CENTER_GRID) - (CENTER_GRID - 1) / 2) * step
+        centres = [c0 + np.array([dx, dy]) for dy in offs for dx in offs]
+        if prob.box is not None:             # the grid stays in the box (no duplicates)
+            centres = list(np.unique(np.clip(centres, *prob.box), axis=0))
+    else:
+        centres = [c0]
+    prob.centres_tried = len(centres)
+    return sorted((_algebraic_at(prob, c) for c in centres), key=lambda t: t.score)
+
+
+def _refined(prob, cand, free):
+    """The least-squares refinement (coefficients, and the centre when ``free``) started from
+    algebraic Candidate ``cand``: a new Candidate scored by its source-pixel distances."""
+    c, scale, exponents = cand.algebraic.center, cand.scale, prob.exponents
+    k_start = cand.solve.theta[1:].copy()
+    if prob.kind == "division":
+        k_pix = division_from_polynomial(cand.algebraic, far_radius(c, prob.size), exponents)
+        k_start = k_pix * scale ** np.array(exponents, dtype=np.float64)
+    out = refine(prob.ls.points, prob.ls.offsets, c, scale, exponents, k_start, kind=prob.kind,
+                 optimize_center=free, loss=prob.loss, zoom_grid=zoom_grid(prob.size),
+                 center_box=prob.box)
+    prob.nfev += out["nfev"]
+    model = RadialModel(out["center"], _pixel_coeffs(exponents, out["k"], scale),
+                        kind=prob.kind, image_size=prob.size)
+    ok = np.all(np.isfinite(model.coeffs)) and model.is_invertible(
+        far_radius(model.center, prob.size))
+    # out["distances"]: source-pixel distances (scale-free), comparable across candidates
+    score = robust_cost(out["distances"], prob.loss) if ok else np.inf
+    return Candidate(score, model, cand.algebraic, cand.solve, scale, out)
+
+
+def _held_at_start(prob, tried, finals):
+    """Every refinement ran into the centre box: the coefficients refitted with the centre
+    held at the start, put first when they are a model. Notes it."""
+    on_edge = finals[0].model.center
+    start = next((t for t in tried if np.array_equal(t.algebraic.center, prob.c0)), None)
+    if start is None or not start.usable:
+        start = _algebraic_at(prob, prob.c0)
+    if start.solve.usable:
+        held = _refined(prob, start, False)
+        if held.usable or not finals[0].usable:
+            finals.insert(0, held)
+    c0 = prob.c0
+    prob.notes.append(f"centre weakly determined: the refinement ran into the centre bound at "
+                      f"({on_edge[0]:.1f}, {on_edge[1]:.1f})"
+                      + (f"; held at the start ({c0[0]:.1f}, {c0[1]:.1f})"
+                         if not finals[0].at_bound else ""))
+    return finals[0]
+
+
+def _refine_candidates(prob, tried):
+    """Refine the best algebraic solutions (CENTER_REFINED with a free centre, else one).
+    Returns (the chosen Candidate, centre determined, centre standard error (2,))."""
+    n = CENTER_REFINED if prob.optimize_center else 1
+    finals = [_refined(prob, t, prob.optimize_center) for t in tried[:n] if t.usable]
+    # a centre on the box's edge is where the bound, not the lines, stopped it: only
+    # candidates inside are believed; with none, the centre is held at the start
+    finals.sort(key=lambda t: (t.at_bound, t.score))
+    center_std = finals[0].refined["center_std"]
+    if prob.optimize_center and finals[0].at_bound:
+        return _held_at_start(prob, tried, finals), False, center_std
+    if prob.optimize_center and not np.all(center_std <= CENTER_STD_WEAK * min(prob.size)):
+        prob.notes.append("centre weakly determined: standard error "
+                          + ", ".join(f"{v:.3g}" for v in center_std) + " px")
+        return finals[0], False, center_std
+    return finals[0], True, center_std
+
+
+def _verdict(prob, best):
+    """(model, determined, message, corner shift, its standard error) of the chosen
+    Candidate: what the lines leave undetermined, a refused refinement, an uncertain corner."""
+    out, size = best.refined, prob.size
+    model, determined, message = best.model, True, "ok"
+    if out["weak"]:
+        determined = False
+        message = ("the lines do not determine " + ", ".join(out["weak"])
+                   + (" (straight lines need no correction: the centre is free)"
+                      if prob.optimize_center and np.allclose(out["k"], 0, atol=1e-9) else ""))
+    if not best.usable:
+        # refinement left the invertible set: keep the algebraic solution (polynomial kind)
+        model, determined = best.algebraic, prob.kind == "polynomial"
+        message = ("refinement gave a model not invertible over the image; the algebraic "
+                   "solution is returned" if determined else
+                   "no invertible division model found")
+        if not determined:
+            model = RadialModel(best.algebraic.center, [1.0], kind=prob.kind, image_size=size)
+    shift = corner_shift(model, size)
+    shift_std = (shift_uncertainty(out, prob.exponents, best.scale, prob.kind, size)
+                 if best.usable else np.inf)
+    if determined and not shift_std < max(SHIFT_STD_MAX, SHIFT_STD_REL * shift):
+        determined = False
+        message = f"corner correction uncertain: {shift:.1f} +- {shift_std:.1f} px"
+    if prob.notes:
+        message = "; ".join([message] + prob.notes)
+    return model, determined, message, shift, shift_std
+
+
+def _iterations(prob, solve):
+    return {"algebraic_sweeps": solve.sweeps, "centres_tried": prob.centres_tried,
+            "refine_nfev": prob.nfev}
+
+
+def _nothing_determined(prob, first, before, timings, t_start):
+    """No centre gave a usable algebraic solution: the trivial model, never a NaN one."""
+    model = RadialModel(prob.c0, [1.0], kind=prob.kind, image_size=prob.size)
+    after = prob.engine.energies(prob.ls, model)
+    timings["total"] = (time.perf_counter() - t_start) * 1e3
+    return FitResult.of(prob.ls, model, before, after, kind=prob.kind, params=prob.exponents,
+                        zoom=1.0, determined=False, message=first.solve.message,
+                        corner_shift=np.nan, corner_shift_std=np.inf,
+                        center_determined=not prob.optimize_center,
+                        center_std=np.full(2, np.nan), rms_source=None, loss=prob.loss,
+                        algebraic_model=None, iterations=_iterations(prob, first.solve),
+                        timings=timings, optimize_center=prob.optimize_center)
 
 
 def fit_lines(lines, image_size, center=None, optimize_center=False, kind="polynomial",
@@ -182,7 +376,7 @@ def fit_lines(lines, image_size, center=None, optimize_center=False, kind="polyn
     loss : {"linear", "huber", "soft_l1", "cauchy", "arctan"}
         Loss of the refinement (robust ones with an inlier scale of 1 px).
     device
-        OpenCL device of the LineSet built from arrays.
+        OpenCL device of the moments (the calling thread's LineMoments engine for it).
     center_bound : float or None
         With ``optimize_center``: the centre is sought in the box image centre +-
         ``center_bound`` (w, h) (bounds of the refinement; a start outside is moved onto the
@@ -201,150 +395,33 @@ def fit_lines(lines, image_size, center=None, optimize_center=False, kind="polyn
     FitResult
     """
     t_start = time.perf_counter()
-    timings = {}
-    size = as_size(image_size, "image_size")
-    kind = choice(kind, "kind", KINDS)
-    loss = choice(loss, "loss", LOSSES)
-    center_search = choice(center_search, "center_search", CENTER_SEARCHES)
-    exponents = _params(params)
-    for flag, value in (("optimize_center", optimize_center), ("zoom", zoom)):
-        if not isinstance(value, (bool, np.bool_)):
-            raise TypeError(f"{flag}: expected a bool, got {value!r}")
-    bound = _center_bound(center_bound)
-    ls = lines if isinstance(lines, LineSet) else LineSet(lines, device=device)
-    points_in_frame(ls.points, size, "lines")
-    w, h = size
-    mid = np.array([(w - 1) / 2.0, (h - 1) / 2.0])
-    c0 = mid if center is None else as_finite_vector(center, "center", length=2)
-    box, notes = None, []
-    if optimize_center and bound is not None:
-        box = (mid - bound * np.array([w, h]), mid + bound * np.array([w, h]))
-        inside = np.clip(c0, *box)
-        if not np.array_equal(inside, c0):
-            notes.append(f"the start ({c0[0]:.1f}, {c0[1]:.1f}) lies outside the centre "
-                         f"bound (image centre +- {bound:g} of its size); started from "
-                         f"({inside[0]:.1f}, {inside[1]:.1f})")
-            c0 = inside
-    identity = RadialModel(c0, [1.0], image_size=size)
-    before = ls.energies(identity)
-    timings["setup"] = (time.perf_counter() - t_start) * 1e3
-
-    # -- algebraic step, over the centre grid when the centre is free --
+    prob = _problem(lines, image_size, center, optimize_center, kind, params, zoom, loss,
+                    device, center_bound, center_search)
+    identity = RadialModel(prob.c0, [1.0], image_size=prob.size)
+    before = prob.engine.energies(prob.ls, identity)
+    timings = {"setup": (time.perf_counter() - t_start) * 1e3}
     t0 = time.perf_counter()
-    if optimize_center and center_search == "grid":
-        step = min(w, h) / 16.0
-        offs = (np.arange(CENTER_GRID) - (CENTER_GRID - 1) / 2) * step
-        centres = [c0 + np.array([dx, dy]) for dy in offs for dx in offs]
-        if box is not None:                  # the grid stays in the box (no duplicates)
-            centres = list(np.unique(np.clip(centres, *box), axis=0))
-    else:
-        centres = [c0]
-    tried = []
-    for c in centres:
-        model, res, scale = _algebraic_at(ls, c, exponents, size)
-        score = (_score(ls, model, size, loss, res.theta[1:], scale, exponents)
-                 if res.usable else np.inf)
-        tried.append((score, model, res, scale))
-    tried.sort(key=lambda t: t[0])
+    tried = _algebraic_candidates(prob)
     timings["algebraic"] = (time.perf_counter() - t0) * 1e3
-
-    best_alg = tried[0]
-    if not np.isfinite(best_alg[0]):
-        # nothing determined anywhere: report the trivial model, never a NaN one
-        model = RadialModel(c0, [1.0], kind=kind, image_size=size)
-        after = ls.energies(model)
-        timings["total"] = (time.perf_counter() - t_start) * 1e3
-        return _result(ls, model, kind, exponents, 1.0, False, best_alg[2].message, before,
-                       after, None, {"algebraic_sweeps": best_alg[2].sweeps,
-                                     "centres_tried": len(centres), "refine_nfev": 0},
-                       timings, optimize_center, None, loss, not optimize_center,
-                       np.full(2, np.nan))
-
-    # -- refinement (coefficients, centre), from the best algebraic solutions --
+    if not tried[0].usable:
+        return _nothing_determined(prob, tried[0], before, timings, t_start)
     t0 = time.perf_counter()
-    nfev = 0
-
-    def refined(alg_model, res, scale, free):
-        nonlocal nfev
-        c = alg_model.center
-        k_start = res.theta[1:].copy()
-        if kind == "division":
-            k_pix = division_from_polynomial(alg_model, far_radius(c, size), exponents)
-            k_start = k_pix * scale ** np.array(exponents, dtype=np.float64)
-        out = refine(ls.points, ls.offsets, c, scale, exponents, k_start, kind=kind,
-                     optimize_center=free, loss=loss, zoom_grid=zoom_grid(size),
-                     center_box=box)
-        nfev += out["nfev"]
-        out["scale"] = scale
-        cand = RadialModel(out["center"], _pixel_coeffs(exponents, out["k"], scale),
-                           kind=kind, image_size=size)
-        ok = np.all(np.isfinite(cand.coeffs)) and cand.is_invertible(
-            far_radius(cand.center, size))
-        # out["distances"]: source-pixel distances (scale-free), comparable across candidates
-        score = robust_cost(out["distances"], loss) if ok else np.inf
-        return score, cand, alg_model, res, out
-
-    finals = [refined(m, r, a, optimize_center)
-              for sc, m, r, a in tried[:CENTER_REFINED if optimize_center else 1]
-              if np.isfinite(sc)]
-    # a centre on the box's edge is where the bound, not the lines, stopped it: only
-    # candidates inside are believed; with none, the centre is held at the start
-    finals.sort(key=lambda t: (bool(t[4]["at_bound"]), t[0]))
-    center_determined = True
-    center_std = finals[0][4]["center_std"]
-    if optimize_center and finals[0][4]["at_bound"]:
-        on_edge = finals[0][1].center
-        start = next((t for t in tried if np.array_equal(t[1].center, c0)), None)
-        start = start if start is not None and np.isfinite(start[0]) else (
-            (0.0,) + _algebraic_at(ls, c0, exponents, size))
-        if start[2].usable:
-            held = refined(start[1], start[2], start[3], False)
-            if np.isfinite(held[0]) or not np.isfinite(finals[0][0]):
-                finals.insert(0, held)
-        center_determined = False
-        notes.append(f"centre weakly determined: the refinement ran into the centre bound at "
-                     f"({on_edge[0]:.1f}, {on_edge[1]:.1f})"
-                     + (f"; held at the start ({c0[0]:.1f}, {c0[1]:.1f})"
-                        if not finals[0][4]["at_bound"] else ""))
-    elif optimize_center and not np.all(center_std <= CENTER_STD_WEAK * min(w, h)):
-        center_determined = False
-        notes.append("centre weakly determined: standard error "
-                     + ", ".join(f"{v:.3g}" for v in center_std) + " px")
+    best, center_determined, center_std = _refine_candidates(prob, tried)
     timings["refine"] = (time.perf_counter() - t0) * 1e3
-
-    score, model, alg_model, res, out = finals[0]
-    determined, message = True, "ok"
-    rms_source = float(np.sqrt(np.mean(out["distances"] ** 2))) if np.isfinite(score) else None
-    if out["weak"]:
-        determined = False
-        message = ("the lines do not determine " + ", ".join(out["weak"])
-                   + (" (straight lines need no correction: the centre is free)"
-                      if optimize_center and np.allclose(out["k"], 0, atol=1e-9) else ""))
-    if not np.isfinite(score):
-        # refinement left the invertible set: keep the algebraic solution (polynomial kind)
-        model, determined = alg_model, kind == "polynomial"
-        message = ("refinement gave a model not invertible over the image; the algebraic "
-                   "solution is returned" if determined else
-                   "no invertible division model found")
-        if not determined:
-            model = RadialModel(alg_model.center, [1.0], kind=kind, image_size=size)
-    shift = corner_shift(model, size)
-    shift_std = (shift_uncertainty(out, exponents, out["scale"], kind, size)
-                 if np.isfinite(score) else np.inf)
-    if determined and not shift_std < max(SHIFT_STD_MAX, SHIFT_STD_REL * shift):
-        determined = False
-        message = f"corner correction uncertain: {shift:.1f} +- {shift_std:.1f} px"
-    if notes:
-        message = "; ".join([message] + notes)
-    s = zoom_factor(model, size) if zoom else 1.0
-    after = ls.energies(unit_model(model))
-    model = zoomed(model, s)
+    model, determined, message, shift, shift_std = _verdict(prob, best)
+    s = zoom_factor(model, prob.size) if zoom else 1.0
+    after = prob.engine.energies(prob.ls, unit_model(model))
+    rms_source = (float(np.sqrt(np.mean(best.refined["distances"] ** 2))) if best.usable
+                  else None)
     timings["total"] = (time.perf_counter() - t_start) * 1e3
-    return _result(ls, model, kind, exponents, s, determined, message, before, after,
-                   alg_model, {"algebraic_sweeps": res.sweeps, "centres_tried": len(centres),
-                               "refine_nfev": nfev}, timings, optimize_center,
-                   rms_source, loss, center_determined, center_std,
-                   corner_shift=shift, corner_shift_std=shift_std)
+    return FitResult.of(prob.ls, zoomed(model, s), before, after, kind=prob.kind,
+                        params=prob.exponents, zoom=s, determined=determined, message=message,
+                        corner_shift=float(shift), corner_shift_std=float(shift_std),
+                        center_determined=bool(center_determined),
+                        center_std=np.asarray(center_std, dtype=np.float64).copy(),
+                        rms_source=rms_source, loss=prob.loss, algebraic_model=best.algebraic,
+                        iterations=_iterations(prob, best.solve), timings=timings,
+                        optimize_center=prob.optimize_center)
 
 
 def shift_uncertainty(out, exponents, scale, kind, size):

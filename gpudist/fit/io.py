@@ -9,9 +9,7 @@ import numpy as np
 
 from .._atomic import write_text
 from .._checks import as_output_path, as_path
-
-#: fewest points a line may have (a line through two points is always straight)
-MIN_POINTS = 3
+from .lineset import MIN_POINTS, LineSet, as_line_list
 
 
 def _tokens(text):
@@ -104,7 +102,6 @@ def write_lines(path, lines, overwrite=True):
     so that :func:`read_lines` gives back the same float64 values. With ``overwrite`` False
     an existing file is never replaced (FileExistsError)."""
     path = as_output_path(path)
-    from .lineset import LineSet, as_line_list
     arrays = lines.lines if isinstance(lines, LineSet) else as_line_list(lines)
     out = [str(len(arrays))]
     for arr in arrays:

@@ -1,22 +1,18 @@
-"""LineSet: the points of a set of (distorted) straight lines, resident on an OpenCL device,
-and the per-line moments and energies computed from them in one pass (kernels/moments.cl).
-"""
-import numbers
+"""LineSet: the points of a set of (distorted) straight lines, packed line after line, as
+plain immutable data (no device: :mod:`gpudist.fit.moments` computes their moments)."""
+from dataclasses import dataclass
 
 import numpy as np
-import pyopencl as cl
-import pyopencl.cltypes as cltypes
 
-from .._checks import as_finite_vector, as_points, choice
-from ..cl.engine import Engine
-from ..models.radial import RadialModel
-from .energy import ENERGY_KINDS, energy_from_cov, line_rms
-from .io import MIN_POINTS
-from .moments import POINTS_PER_ITEM, WG, _covariances, work_group_size  # noqa: F401
+from .._checks import as_points
+
+#: fewest points a line may have (a line through two points is always straight)
+MIN_POINTS = 3
+
 
 def as_line_list(lines, name="lines"):
-    """``lines`` (a sequence of (N_i, 2) arrays) as a list of float64 copies, checked: at
-    least one line, each of at least 3 finite points."""
+    """``lines`` (a sequence of (N_i, 2) arrays) as a list of read-only float64 copies,
+    checked: at least one line, each of at least MIN_POINTS finite points."""
     if isinstance(lines, np.ndarray) and lines.ndim == 3:
         lines = list(lines)
     elif isinstance(lines, np.ndarray):
@@ -56,19 +52,27 @@ def _scores(scores, n_lines):
     return arr
 
 
-class LineSet(Engine):
-    """Points on straight 3D lines, seen distorted, packed once and kept on the device.
+def _read_only(arr):
+    arr.flags.writeable = False
+    return arr
 
-    >>> ls = LineSet([line0, line1, line2])          # doctest: +SKIP
-    >>> ls.energy(model, kind="point")               # mean squared distance, pixels^2
+
+@dataclass(frozen=True, eq=False, init=False)
+class LineSet:
+    """Points on straight 3D lines, seen distorted: immutable data, packed once.
+
+    >>> import numpy as np
+    >>> ls = LineSet([np.array([[0.0, 0.0], [1.0, 1.0], [2.0, 2.1]]),
+    ...               np.array([[5.0, 0.0], [5.0, 1.0], [5.1, 2.0], [5.0, 3.0]])])
+    >>> len(ls), ls.n_points, ls.offsets.tolist()
+    (2, 7, [0, 3, 7])
+    >>> ls.energy(model, kind="point")     # mean squared distance, pixels^2  # doctest: +SKIP
 
     Parameters
     ----------
     lines : sequence of (N_i, 2) float arrays, or a LineSet
-        Distorted pixel points (x, y) of each line, at least 3 per line (copied). From a
-        LineSet, its ``scores`` and ``detection`` are kept unless given.
-    device, profile
-        As for :class:`gpudist.cl.Engine`.
+        Distorted pixel points (x, y) of each line, at least MIN_POINTS per line (copied).
+        From a LineSet, its ``scores`` and ``detection`` are kept unless given.
     scores : (L,) real array or None
         Optional per-line scores (e.g. the Hough votes of detected lines; larger is stronger).
     detection : object or None
@@ -77,46 +81,37 @@ class LineSet(Engine):
 
     Attributes
     ----------
-    lines : list of (N_i, 2) float64 arrays (read-only)
-    points : (N, 2) float64, all points line after line
+    lines : tuple of (N_i, 2) float64 arrays (read-only)
+    points : (N, 2) float64, all points line after line (read-only)
     offsets : (L + 1,) int64, line l is points[offsets[l]:offsets[l + 1]]
     counts : (L,) int64
     scores : (L,) read-only array or None
     detection : object or None
     """
 
-    def __init__(self, lines, device=None, profile=False, scores=None, detection=None):
+    lines: tuple
+    points: np.ndarray
+    offsets: np.ndarray
+    counts: np.ndarray
+    scores: object
+    detection: object
+
+    def __init__(self, lines, scores=None, detection=None):
         if isinstance(lines, LineSet):
             scores = lines.scores if scores is None else scores
             detection = lines.detection if detection is None else detection
             lines = lines.lines
-        self.lines = as_line_list(lines)
-        self.scores = _scores(scores, len(self.lines))
-        self.detection = detection
-        super().__init__(device=device, profile=profile)
-        self.require_fp64("the line moments")
-        self.counts = np.array([a.shape[0] for a in self.lines], dtype=np.int64)
-        self.offsets = np.concatenate([[0], np.cumsum(self.counts)]).astype(np.int64)
-        self.points = np.concatenate(self.lines, axis=0)
-        self.points.flags.writeable = False
-        if self.points.shape[0] >= 2**31:
-            raise ValueError(f"lines: expected fewer than 2^31 points, got {self.points.shape[0]}")
-        # chunks of at most WG * POINTS_PER_ITEM points, never straddling two lines
-        chunk = WG * POINTS_PER_ITEM
-        per_line = -(-self.counts // chunk)
-        line_of = np.repeat(np.arange(len(self.lines)), per_line)
-        self._first_chunk = np.concatenate([[0], np.cumsum(per_line)[:-1]]).astype(np.int64)
-        within = np.arange(line_of.size) - self._first_chunk[line_of]
-        start = self.offsets[line_of] + within * chunk
-        count = np.minimum(chunk, self.offsets[line_of + 1] - start)
-        self._chunks = np.stack([line_of, start, count, self.offsets[line_of]],
-                                axis=1).astype(np.int32)
-        self._pts_buf = self.to_device(self.points)
-        self._chunk_buf = self.to_device(self._chunks)
-        self._dummy_d = self.to_device(np.zeros(1))
-        self._dummy_i = self.to_device(np.zeros(1, dtype=np.int32))
-        self._out_bufs = {}
-        self._wg_limits = (self.device.local_mem_size, self.device.max_work_group_size)
+        arrays = tuple(as_line_list(lines))
+        counts = np.array([a.shape[0] for a in arrays], dtype=np.int64)
+        points = np.concatenate(arrays, axis=0)
+        if points.shape[0] >= 2**31:
+            raise ValueError(f"lines: expected fewer than 2^31 points, got {points.shape[0]}")
+        offsets = np.concatenate([[0], np.cumsum(counts)]).astype(np.int64)
+        values = {"lines": arrays, "points": _read_only(points),
+                  "offsets": _read_only(offsets), "counts": _read_only(counts),
+                  "scores": _scores(scores, len(arrays)), "detection": detection}
+        for name, value in values.items():
+            object.__setattr__(self, name, value)
 
     def __len__(self):
         return len(self.lines)
@@ -125,61 +120,9 @@ class LineSet(Engine):
     def n_points(self):
         return int(self.points.shape[0])
 
-    # -- the kernel ---------------------------------------------------------------------------
-    def _moments(self, nv, feature, center, inv_scale, k_buf, expo_buf, **defines):
-        """Run line_moments; returns per-line covariances (L, nv, nv) of the features."""
-        nlane = nv + nv * (nv + 1) // 2
-        nchunk = self._chunks.shape[0]
-        out = self._out_bufs.get(nlane)
-        if out is None:
-            out = self._out_bufs[nlane] = (self.empty(nchunk * nlane * 8),
-                                          np.empty((nchunk, nlane)))
-        buf, host = out
-        # a chunk is reduced by one work-group of any size (the kernel strides by WG)
-        wg = work_group_size(nlane, *self._wg_limits)
-        kernel = self.kernel("moments.cl", "line_moments", NV=nv, FEATURE=feature, WG=wg,
-                             **defines)
-        self.run(kernel, (nchunk * wg,), (wg,), self._pts_buf, self._chunk_buf,
-                 cltypes.make_double2(*center), np.float64(inv_scale), k_buf, expo_buf, buf,
-                 label=f"line_moments[{feature}]")
-        cl.enqueue_copy(self.queue, host, buf)
-        per_line = np.add.reduceat(host, self._first_chunk, axis=0)
-        n = self.counts.astype(np.float64)
-        return _covariances(n, per_line[:, :nv], per_line[:, nv:], nv)
-
-    def covariances(self, model):
-        """Per-line covariance (L, 2, 2) of the corrected points of ``model`` (pixels^2)."""
-        if not isinstance(model, RadialModel):
-            raise TypeError(f"model: expected a RadialModel, got {type(model).__name__}")
-        k_buf = self.to_device(np.ascontiguousarray(model.coeffs, dtype=np.float64))
-        return self._moments(2, 0, model.center, 1.0, k_buf, self._dummy_i,
-                             NCOEF=model.coeffs.size,
-                             MODEL_KIND=0 if model.kind == "polynomial" else 1)
-
-    def basis_covariances(self, center, scale, exponents):
-        """Per-line covariance (L, 2 NB, 2 NB) of the basis features of the polynomial form of
-        E (kernels/moments.cl, FEATURE 1): points normalised as d = (x - center) / scale,
-        v = (r^e d_x for e in exponents, r^e d_y for e in exponents), r = |d|.
-
-        Parameters
-        ----------
-        center : (2,) float, pixels
-        scale : float > 0, pixels per normalised unit
-        exponents : (NB,) non-negative ints
-        """
-        expo = np.asarray(exponents, dtype=np.int32)
-        if expo.ndim != 1 or expo.size < 1 or np.any(expo < 0):
-            raise ValueError(f"exponents: expected non-negative integers, got {exponents!r}")
-        if not (isinstance(scale, numbers.Real) and np.isfinite(scale) and scale > 0):
-            raise ValueError(f"scale: expected a positive number, got {scale!r}")
-        center = as_finite_vector(center, "center", length=2)
-        expo_buf = self.to_device(expo)
-        return self._moments(2 * expo.size, 1, center, 1.0 / float(scale), self._dummy_d,
-                             expo_buf)
-
-    # -- energies -----------------------------------------------------------------------------
-    def energy(self, model, kind="algebraic"):
-        """Straightness energy of the corrected points (gpudist.fit.energy).
+    def energy(self, model, kind="algebraic", device=None):
+        """Straightness energy of the points corrected by ``model`` (gpudist.fit.energy),
+        computed by the calling thread's :class:`gpudist.fit.moments.LineMoments` engine.
 
         Parameters
         ----------
@@ -187,15 +130,14 @@ class LineSet(Engine):
         kind : {"algebraic", "distance", "point"}
             ``"algebraic"``: (1/L) sum_l det S_l (pixels^4); ``"distance"``: (1/L) sum_l
             lambda_min(S_l); ``"point"``: sum of squared point-to-line distances / N (pixels^2).
+        device
+            As for :class:`gpudist.cl.Engine` (None: the default device).
         """
-        choice(kind, "kind", ENERGY_KINDS)
-        return energy_from_cov(self.covariances(model), self.counts, kind)
+        from .moments import line_moments
+        return line_moments(device).energy(self, model, kind)
 
-    def energies(self, model):
-        """All three energies and the RMS straightness of ``model``, from one kernel pass:
-        dict with algebraic, distance, point, rms (sqrt of point, pixels), line_rms (L,)."""
-        cov = self.covariances(model)
-        out = {k: energy_from_cov(cov, self.counts, k) for k in ENERGY_KINDS}
-        out["rms"] = float(np.sqrt(out["point"]))
-        out["line_rms"] = line_rms(cov)
-        return out
+    def energies(self, model, device=None):
+        """All three energies and the RMS straightness of ``model`` from one kernel pass
+        (:meth:`gpudist.fit.moments.LineMoments.energies`)."""
+        from .moments import line_moments
+        return line_moments(device).energies(self, model)

@@ -1,11 +1,18 @@
 """FitResult: the outcome of :func:`gpudist.fit.fit_lines`, its text report, and the result
 of no fit."""
+from dataclasses import dataclass
+
 import numpy as np
 
 from .._checks import as_size
 from ..models.radial import RadialModel
 
 
+#: the energies a FitResult reports (gpudist.fit.energy)
+ENERGY_NAMES = ("algebraic", "distance", "point")
+
+
+@dataclass(repr=False)
 class FitResult:
     """The outcome of :func:`fit_lines`.
 
@@ -50,8 +57,48 @@ class FitResult:
         milliseconds per stage.
     """
 
-    def __init__(self, **kw):
-        self.__dict__.update(kw)
+    model: RadialModel
+    kind: str
+    params: tuple
+    center: np.ndarray
+    coeffs: np.ndarray
+    zoom: float
+    determined: bool
+    message: str
+    energies_before: dict
+    energies_after: dict
+    rms_before: float
+    rms_after: float
+    line_rms_before: np.ndarray
+    line_rms_after: np.ndarray
+    corner_shift: float
+    corner_shift_std: float
+    center_determined: bool
+    center_std: np.ndarray
+    rms_source: object
+    loss: str
+    algebraic_model: object
+    iterations: dict
+    timings: dict
+    n_lines: int
+    n_points: int
+    optimize_center: bool
+    #: set by :func:`gpudist.fit_image`: held-out straightness and the runs of its starts
+    heldout_before: object = None
+    heldout_after: object = None
+    starts: object = None
+
+    @classmethod
+    def of(cls, lines, model, before, after, **fields):
+        """The result for ``model`` on LineSet ``lines``: its centre and coefficients copied,
+        the energies ``before`` and ``after`` (dicts of :meth:`LineMoments.energies`) split
+        into the reported figures; ``fields`` the rest, by name."""
+        return cls(model=model, center=model.center.copy(), coeffs=model.coeffs.copy(),
+                   energies_before={k: before[k] for k in ENERGY_NAMES},
+                   energies_after={k: after[k] for k in ENERGY_NAMES},
+                   rms_before=before["rms"], rms_after=after["rms"],
+                   line_rms_before=before["line_rms"], line_rms_after=after["line_rms"],
+                   n_lines=len(lines), n_points=lines.n_points, **fields)
 
     def report(self):
         """Readable text summary."""
@@ -77,7 +124,7 @@ class FitResult:
         if self.rms_source is not None:
             lines.append(f"  RMS straightness in source pixels: {self.rms_source:.4f} px (the "
                          f"refinement's objective, {self.loss} loss)")
-        for name in ("algebraic", "distance", "point"):
+        for name in ENERGY_NAMES:
             lines.append(f"  E_{name:<9s}: {self.energies_before[name]:.6g} -> "
                          f"{self.energies_after[name]:.6g}")
         it = self.iterations
@@ -108,20 +155,3 @@ def undetermined_result(image_size, kind, message):
         line_rms_before=np.zeros(0), line_rms_after=np.zeros(0), algebraic_model=None,
         iterations={"algebraic_sweeps": 0, "centres_tried": 0, "refine_nfev": 0}, timings={},
         n_lines=0, n_points=0, optimize_center=False)
-
-
-def _result(ls, model, kind, exponents, s, determined, message, before, after, alg_model,
-            iterations, timings, optimize_center, rms_source, loss, center_determined,
-            center_std, corner_shift=np.nan, corner_shift_std=np.inf):
-    return FitResult(
-        corner_shift=float(corner_shift), corner_shift_std=float(corner_shift_std),
-        center_determined=bool(center_determined),
-        center_std=np.asarray(center_std, dtype=np.float64).copy(),
-        rms_source=rms_source, loss=loss, model=model, kind=kind, params=exponents,
-        center=model.center.copy(), coeffs=model.coeffs.copy(), zoom=s, determined=determined,
-        message=message,
-        energies_before={k: before[k] for k in ("algebraic", "distance", "point")},
-        energies_after={k: after[k] for k in ("algebraic", "distance", "point")},
-        rms_before=before["rms"], rms_after=after["rms"], line_rms_before=before["line_rms"],
-        line_rms_after=after["line_rms"], algebraic_model=alg_model, iterations=iterations,
-        timings=timings, n_lines=len(ls), n_points=ls.n_points, optimize_center=optimize_center)
