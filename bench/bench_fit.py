@@ -6,6 +6,9 @@
    checked equal to 1e-9 relative before timing.
 2. The whole fit with centre optimisation on the real IPOL 130 line files (skipped when
    ../shared/data is absent); target under 1 s for about 5,000 points.
+3. Against IPOL 2016/130's published models (gpudist.fit.ipol) on the lines its program
+   found: fit_lines (division, centre free) and the published model in IPOL's measure
+   (undistorted pixels, k0 = 1) and in source pixels (issue 9 item 7: ours lower in both).
 
 Run: .venv/bin/python bench/bench_fit.py [--quick]
 """
@@ -20,13 +23,13 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 import timing  # noqa: E402
 
 from gpudist import reference  # noqa: E402
-from gpudist.fit import LineSet, fit_lines, read_lines  # noqa: E402
+from gpudist.evaluate import straightness  # noqa: E402
+from gpudist.fit import LineSet, fit_lines, ipol, measure, read_lines  # noqa: E402
 from gpudist.fit.moments import LineMoments, line_moments  # noqa: E402
 from gpudist.models import RadialModel  # noqa: E402
 
 DATA = Path(__file__).resolve().parents[1].parent / "shared" / "data" / "lines_ipol130"
-FILES = {"building_lines_a.txt": (1072, 712), "building_lines_b.txt": (1072, 712),
-         "rubiks_lines.txt": (800, 600), "chicago_lines.txt": (2000, 1500)}
+FILES = ipol.SIZES
 
 
 def numpy_one_pass(points, offsets, model, kind):
@@ -152,6 +155,37 @@ def bench_fit(repeats):
     return out
 
 
+def bench_published(repeats):
+    """Section 3: both measures, ours and the published model's, and fit_lines' time."""
+    if not DATA.is_dir():
+        return {}
+    out = {}
+    print(f"\nagainst IPOL 130's published models (division, centre free; median of "
+          f"{repeats}): RMS px in IPOL's measure / in source pixels")
+    for name in FILES:
+        lines = read_lines(DATA / name)
+        kind = "division" if name in ipol.PUBLISHED else "polynomial"
+        ts = []
+        for _ in range(repeats + 1):
+            t0 = time.perf_counter()
+            res = fit_lines(lines, image_size=FILES[name], optimize_center=True, kind=kind)
+            ts.append((time.perf_counter() - t0) * 1e3)
+        row = {"kind": kind, "median_ms": float(np.median(ts[1:])),
+               "ours": [straightness(res.model, lines), measure.straightness(res.model, lines)]}
+        text = f"ours {row['ours'][0]:.4f} / {row['ours'][1]:.4f}"
+        if name in ipol.PUBLISHED:
+            pub = ipol.published_model(name)
+            row["published"] = [straightness(pub, lines), measure.straightness(pub, lines)]
+            won = all(a < b for a, b in zip(row["ours"], row["published"]))
+            text += (f"   published {row['published'][0]:.4f} / {row['published'][1]:.4f}   "
+                     f"{'both lower' if won else 'NOT lower in both'}")
+        else:
+            text += "   (no published model for this file)"
+        print(f"  {name:<22s} {kind:<10s} {row['median_ms']:7.1f} ms   {text}")
+        out[name] = row
+    return out
+
+
 def main():
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--quick", action="store_true", help="1M points, fewer repeats")
@@ -159,8 +193,9 @@ def main():
     n_lines, n_per, reps = (100, 10000, 3) if args.quick else (1000, 10000, 7)
     energy = bench_energy(n_lines, n_per, reps)
     fit = bench_fit(3 if args.quick else 5)
+    published = bench_published(3 if args.quick else 5)
     timing.write_json("bench_fit", {"environment": timing.environment(), "energy": energy,
-                                    "fit": fit})
+                                    "fit": fit, "published": published})
 
 
 if __name__ == "__main__":

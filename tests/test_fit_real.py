@@ -5,10 +5,11 @@ import time
 import numpy as np
 import pytest
 
-from gpudist.fit import LineSet, fit_lines, read_lines
+from gpudist.evaluate import straightness
+from gpudist.fit import LineSet, fit_lines, ipol, measure, read_lines
+from gpudist.framing import far_radius
 
-FILES = {"building_lines_a.txt": (1072, 712), "building_lines_b.txt": (1072, 712),
-         "rubiks_lines.txt": (800, 600), "chicago_lines.txt": (2000, 1500)}
+FILES = ipol.SIZES
 
 
 @pytest.mark.parametrize("name", sorted(FILES))
@@ -65,3 +66,38 @@ def test_poor_start_stays_in_the_centre_bound(shared_data):
     assert np.max(np.abs(res.center - ref.center)) < 0.1 and res.center_determined
     assert "outside the centre bound" in res.message
     assert res.corner_shift == pytest.approx(ref.corner_shift, rel=1e-3)
+
+
+@pytest.mark.parametrize("name", sorted(ipol.PUBLISHED))
+def test_straighter_than_ipols_published_models_in_both_measures(shared_data, name):
+    """Issue 9 item 7: on the lines IPOL's program found, fit_lines (division, centre free)
+    is straighter than the program's own model in IPOL's measure (undistorted pixels, k0 = 1,
+    points pooled: FitResult.rms_after) and in source pixels (the refinement's objective)."""
+    lines = read_lines(shared_data / "lines_ipol130" / name)
+    pub = ipol.published_model(name)
+    res = fit_lines(lines, image_size=ipol.SIZES[name], optimize_center=True, kind="division")
+    print(f"\n{name}: IPOL measure {res.rms_after:.4f} px (published "
+          f"{straightness(pub, lines):.4f}); source pixels "
+          f"{measure.straightness(res.model, lines):.4f} px (published "
+          f"{measure.straightness(pub, lines):.4f})")
+    assert res.rms_after == pytest.approx(straightness(res.model, lines), rel=1e-9)
+    assert res.rms_after < straightness(pub, lines)
+    assert measure.straightness(res.model, lines) < measure.straightness(pub, lines)
+    assert res.model.is_invertible(far_radius(res.model.center, ipol.SIZES[name]))
+
+
+def test_rubiks_published_model_has_a_pole_in_the_frame(shared_data):
+    """Why rubiks was hard: its lines want a stronger correction than any model invertible
+    over the frame; the published model has L < 0 at the far corner (a pole inside the
+    frame), the least-squares optimum stops with L = 0 there, and only the polish (of the
+    models equally straight in source pixels, the straightest in undistorted ones) gets below
+    the published figure in IPOL's measure."""
+    name = "rubiks_lines.txt"
+    size = ipol.SIZES[name]
+    pub = ipol.published_model(name)
+    assert not pub.is_invertible(far_radius(pub.center, size))
+    lines = LineSet(read_lines(shared_data / "lines_ipol130" / name))
+    res = fit_lines(lines, image_size=size, optimize_center=True, kind="division", zoom=False)
+    k = res.model.coeffs / res.model.coeffs[0]
+    r = far_radius(res.model.center, size)
+    assert 0 < 1 + k[2] * r ** 2 + k[4] * r ** 4 < 1e-3        # on the edge of the set

@@ -14,7 +14,7 @@ from . import algebraic
 from .lineset import LineSet
 from .measure import corner_shift, unit_model
 from .moments import line_moments
-from .refine import LOSSES, distances_px, refine, robust_cost
+from .refine import LOSSES, distances_px, refine, refine_polished, robust_cost
 from .result import FitResult, undetermined_result  # noqa: F401  (undetermined_result: autofit)
 
 #: the coarse centre search: a GRID x GRID pattern of algebraic solves, spacing min(w, h) / 16
@@ -112,6 +112,7 @@ class Candidate:
     solve: object               # its algebraic.AlgebraicResult
     scale: float                # A, pixels per normalised unit (seed section 5)
     refined: dict = None        # refine()'s output; None before refinement
+    free: bool = False          # the refinement moved the centre
 
     @property
     def usable(self):
@@ -251,13 +252,33 @@ def _refined(prob, cand, free):
                  optimize_center=free, loss=prob.loss, zoom_grid=zoom_grid(prob.size),
                  center_box=prob.box)
     prob.nfev += out["nfev"]
-    model = RadialModel(out["center"], _pixel_coeffs(exponents, out["k"], scale),
+    return _candidate(prob, cand, out, free)
+
+
+def _candidate(prob, cand, out, free):
+    """The Candidate of refine() output ``out`` started from ``cand``, scored by its
+    source-pixel distances (scale-free, comparable across candidates); inf when the model is
+    not invertible over the image."""
+    model = RadialModel(out["center"], _pixel_coeffs(prob.exponents, out["k"], cand.scale),
                         kind=prob.kind, image_size=prob.size)
     ok = np.all(np.isfinite(model.coeffs)) and model.is_invertible(
         far_radius(model.center, prob.size))
-    # out["distances"]: source-pixel distances (scale-free), comparable across candidates
     score = robust_cost(out["distances"], prob.loss) if ok else np.inf
-    return Candidate(score, model, cand.algebraic, cand.solve, scale, out)
+    return Candidate(score, model, cand.algebraic, cand.solve, cand.scale, out, free)
+
+
+def _polished(prob, cand):
+    """The chosen refinement polished (:func:`gpudist.fit.refine.polish`: of the models the
+    lines cannot tell apart in source pixels, the straightest in undistorted pixels); linear
+    loss only, kept where the polished model is refused."""
+    if prob.loss != "linear" or not cand.usable:
+        return cand
+    out = refine_polished(prob.ls.points, prob.ls.offsets, cand.algebraic.center, cand.scale,
+                          prob.exponents, cand.refined, kind=prob.kind,
+                          optimize_center=cand.free, zoom_grid=zoom_grid(prob.size),
+                          center_box=prob.box)
+    polished = _candidate(prob, cand, out, cand.free)
+    return polished if polished.usable else cand
 
 
 def _held_at_start(prob, tried, finals):
@@ -289,12 +310,12 @@ def _refine_candidates(prob, tried):
     finals.sort(key=lambda t: (t.at_bound, t.score))
     center_std = finals[0].refined["center_std"]
     if prob.optimize_center and finals[0].at_bound:
-        return _held_at_start(prob, tried, finals), False, center_std
+        return _polished(prob, _held_at_start(prob, tried, finals)), False, center_std
     if prob.optimize_center and not np.all(center_std <= CENTER_STD_WEAK * min(prob.size)):
         prob.notes.append("centre weakly determined: standard error "
                           + ", ".join(f"{v:.3g}" for v in center_std) + " px")
-        return finals[0], False, center_std
-    return finals[0], True, center_std
+        return _polished(prob, finals[0]), False, center_std
+    return _polished(prob, finals[0]), True, center_std
 
 
 def _verdict(prob, best):

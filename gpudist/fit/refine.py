@@ -14,7 +14,7 @@ iteratively reweighted: w_i = rho'(z_i), z_i = (residual_i / f_scale)^2, until t
 settle (each step a weighted least-squares solve of the same form).
 """
 import numpy as np
-from scipy.optimize import least_squares
+from scipy.optimize import Bounds, least_squares, minimize
 
 LOSSES = ("linear", "huber", "soft_l1", "cauchy", "arctan")
 
@@ -35,6 +35,15 @@ _RHO = {
     "arctan": np.arctan,
 }
 _IRLS_MAX = 30
+#: the polish after a linear-loss solve (:func:`polish`): models whose source-pixel RMS lies
+#: within POLISH_TOL (relative) of the minimum are ones the lines cannot tell apart (that RMS
+#: has a line-clustered standard error of percents); of them, the straightest in undistorted
+#: pixels is kept: POLISH_ROUNDS rounds on local models, each step halved at most
+#: POLISH_HALVINGS times, invertibility held at POLISH_SAMPLES radii (checked at 256).
+POLISH_TOL = 5e-4
+POLISH_ROUNDS = 2
+POLISH_HALVINGS = 6
+POLISH_SAMPLES = 32
 
 
 def robust_cost(residuals_px, loss="linear", f_scale_px=1.0):
@@ -113,12 +122,13 @@ class _Projected:
         """:meth:`distances` divided by the local magnification (pixels of the source)."""
         return self.distances(p, scaled=True)
 
-    def feasible(self, p, samples=256):
-        """True when the model is invertible over the zoom grid's extent: g increasing on
-        [0, r_max] (polynomial: L + r L' > 0; division: L > 0 and L - r L' > 0), r_max the
-        farthest grid point (an image corner) from the centre. Always True without a grid."""
+    def margin(self, p, samples=256):
+        """g'(r) up to the factor L^2 at ``samples`` radii over [0, r_max], r_max the farthest
+        zoom-grid point (an image corner) from the centre: polynomial L + r L', division L and
+        L - r L' (both rows); all positive where the model is invertible (g increasing, no
+        pole). None without a grid."""
         if self.zg is None:
-            return True
+            return None
         k, delta = self.split(p)
         r_max = float(np.max(np.hypot(*(self.zg - delta).T)))
         r = np.linspace(0.0, r_max, samples)
@@ -126,8 +136,14 @@ class _Projected:
         lr = 1.0 + rp @ k
         rdl = (rp * self.e) @ k                                        # r L'(r)
         if self.kind == "polynomial":
-            return bool(np.all(lr + rdl > 0))
-        return bool(np.all(lr > 0) and np.all(lr - rdl > 0))
+            return lr + rdl
+        return np.concatenate([lr, lr - rdl])
+
+    def feasible(self, p, samples=256):
+        """True when the model is invertible over the zoom grid's extent (:meth:`margin`
+        positive). Always True without a grid."""
+        m = self.margin(p, samples)
+        return True if m is None else bool(np.all(m > 0))
 
     def residuals(self, p):
         # a step out of the invertible set (a fold or a pole of g over the image) is refused:
@@ -136,7 +152,23 @@ class _Projected:
             return np.full(self.pts.shape[0], np.nan)
         return self.sw * self.scaled_distances(p)
 
-    def jacobian(self, p):
+    def jacobian(self, p, scaled=True):
+        """d residuals / dp (N, P + 2 or P); without ``scaled``, of the weighted distances
+        undivided by the magnification (undistorted units)."""
+        nv, m, jd, dm = self._derivatives(p)
+        if not scaled:
+            return self.sw[:, None] * jd
+        return self.sw[:, None] * (jd / m[:, None] - (nv / m ** 2)[:, None] * dm)
+
+    def evaluate(self, p):
+        """Distances and their Jacobians from one pass: (scaled distances (N,), distances
+        (N,), jacobian(p), jacobian(p, scaled=False))."""
+        nv, m, jd, dm = self._derivatives(p)
+        return (nv / m, nv, self.sw[:, None] * (jd / m[:, None] - (nv / m ** 2)[:, None] * dm),
+                self.sw[:, None] * jd)
+
+    def _derivatives(self, p):
+        """(distance n . v (N,), magnification m (N,), d distance / dp (N, P'), dm / dp)."""
         k, d, r, rp, lr, v, tl, nl, lo, hi = self._state(p)
         # du/dp_j for every point: (N, P, 2)
         cols = []
@@ -173,10 +205,8 @@ class _Projected:
             dlp += [-dl_r * d[:, 0], -dl_r * d[:, 1]]
         dl = np.stack(dlp, axis=1)
         if self.kind == "polynomial":
-            m, dm = lr, dl
-        else:
-            m, dm = 1.0 / lr, -dl / (lr ** 2)[:, None]
-        return self.sw[:, None] * (jd / m[:, None] - (nv / m ** 2)[:, None] * dm)
+            return nv, lr, jd, dl
+        return nv, 1.0 / lr, jd, -dl / (lr ** 2)[:, None]
 
 
 def refine(points, offsets, center0, scale, exponents, k0, kind="polynomial",
@@ -208,27 +238,74 @@ def refine(points, offsets, center0, scale, exponents, k0, kind="polynomial",
     s^2 (J^T J)^-1 with s^2 the residual variance; inf where singular, NaN without the
     centre), at_bound (the centre axes "x"/"y" that end on a face of ``center_box``), cov
     ((P + 2, P + 2) with the centre, else (P, P): the line-clustered covariance of
-    (k', delta), normalised units).
+    (k', delta), normalised units), active_mask (the bounds active at the trust-region
+    solution).
     """
-    pts = (np.asarray(points, dtype=np.float64) - center0) / scale
-    offsets = np.asarray(offsets, dtype=np.int64)
-    zg = None if zoom_grid is None else (np.asarray(zoom_grid, dtype=np.float64) - center0) / scale
-    prob = _Projected(pts, offsets, exponents, kind, optimize_center, zoom_grid=zg)
+    prob = _problem(points, offsets, center0, scale, exponents, kind, optimize_center,
+                    zoom_grid)
     p = np.concatenate([np.asarray(k0, dtype=np.float64), np.zeros(prob.nc)])
     for _ in range(60):              # an infeasible start (e.g. a converted division model)
         if prob.feasible(p):         # is pulled towards the identity until it is invertible
             break
         p[:prob.nk] *= 0.5
+    bounds = _bounds(prob, center0, scale, center_box)
+    p, sol, nfev, rounds = _solve(prob, p, bounds, loss, f_scale_px / scale, max_nfev)
+    out = {"nfev": int(nfev), "irls": rounds, "success": bool(sol.success),
+           "message": sol.message, "active_mask": sol.active_mask}
+    out.update(_outcome(prob, p, center0, scale, center_box, loss, f_scale_px,
+                        sol.active_mask))
+    return out
+
+
+def refine_polished(points, offsets, center0, scale, exponents, out, kind="polynomial",
+                    optimize_center=False, zoom_grid=None, center_box=None):
+    """:func:`refine`'s linear-loss result ``out`` (with the same arguments) polished
+    (:func:`polish`): a new dict of the same keys at the polished parameters."""
+    prob = _problem(points, offsets, center0, scale, exponents, kind, optimize_center,
+                    zoom_grid)
+    delta = (np.asarray(out["center"], dtype=np.float64) - center0) / scale
+    p = np.concatenate([np.asarray(out["k"], dtype=np.float64), delta[:prob.nc]])
+    q = polish(prob, p, _bounds(prob, center0, scale, center_box))
+    new = dict(out)
+    new.update(_outcome(prob, q, center0, scale, center_box, "linear", 1.0,
+                        out["active_mask"]))
+    return new
+
+
+def _problem(points, offsets, center0, scale, exponents, kind, optimize_center, zoom_grid):
+    """The _Projected problem in normalised units x' = (x - center0) / scale."""
+    pts = (np.asarray(points, dtype=np.float64) - center0) / scale
+    offsets = np.asarray(offsets, dtype=np.int64)
+    zg = None if zoom_grid is None else (np.asarray(zoom_grid, dtype=np.float64) - center0) / scale
+    return _Projected(pts, offsets, exponents, kind, optimize_center, zoom_grid=zg)
+
+
+def _outcome(prob, p, center0, scale, center_box, loss, f_scale_px, active_mask):
+    """refine()'s figures at parameters p (see its Returns)."""
+    k, delta = prob.split(p)
+    dist_px = prob.scaled_distances(p) * scale
+    out = {"k": k.copy(), "center": np.asarray(center0, dtype=np.float64) + scale * delta,
+           "cost": robust_cost(dist_px, loss, f_scale_px), "distances": dist_px}
+    out.update(_diagnostics(prob, p, active_mask, center0, scale, center_box))
+    return out
+
+
+def _bounds(prob, center0, scale, center_box):
+    """least_squares' bounds: the centre offset confined to ``center_box`` (normalised)."""
+    if center_box is None or not prob.nc:
+        return (-np.inf, np.inf)
+    lo, hi = ((np.asarray(b, dtype=np.float64) - center0) / scale for b in center_box)
+    if np.any(lo > 0) or np.any(hi < 0):
+        raise ValueError(f"center_box: expected a box holding the start {center0}, got "
+                         f"{center_box}")
+    return (np.concatenate([np.full(prob.nk, -np.inf), lo]),
+            np.concatenate([np.full(prob.nk, np.inf), hi]))
+
+
+def _solve(prob, p, bounds, loss, fs, max_nfev):
+    """The trust-region solve, iteratively reweighted for a robust loss (fs: its inlier scale,
+    normalised). Returns (p, last solution, evaluations, rounds)."""
     nfev, rounds, sol = 0, 0, None
-    fs = f_scale_px / scale
-    bounds = (-np.inf, np.inf)
-    if center_box is not None and prob.nc:
-        lo, hi = ((np.asarray(b, dtype=np.float64) - center0) / scale for b in center_box)
-        if np.any(lo > 0) or np.any(hi < 0):
-            raise ValueError(f"center_box: expected a box holding the start {center0}, got "
-                             f"{center_box}")
-        bounds = (np.concatenate([np.full(prob.nk, -np.inf), lo]),
-                  np.concatenate([np.full(prob.nk, np.inf), hi]))
     if loss != "linear":
         # the first weights come from the start, so gross outliers never drive a round
         prob.set_weights(_WEIGHT[loss]((prob.scaled_distances(p) / fs) ** 2))
@@ -246,22 +323,84 @@ def refine(points, offsets, center0, scale, exponents, k0, kind="polynomial",
         prob.set_weights(w_new)
         if change <= 1e-6 or step <= 1e-12 * max(1.0, np.max(np.abs(p))):
             break
+    return p, sol, nfev, rounds
+
+
+def polish(prob, p, bounds=(-np.inf, np.inf), tol=POLISH_TOL):
+    """Among the models whose source-pixel RMS is within ``tol`` (relative) of that of ``p``
+    (the least-squares solution), the one straightest in undistorted units (the mean squared
+    :meth:`_Projected.distances`, IPOL's measure at k_0 = 1), still invertible over the zoom
+    grid and inside ``bounds``. Each of POLISH_ROUNDS rounds solves the problem on the
+    Gauss-Newton models of both mean squares about the current point (SLSQP on 2-6 unknowns,
+    the invertibility margin exact: it needs no points) and keeps the step, halved until it
+    holds, where the true mean squares confirm it. Returns ``p`` where nothing is gained."""
+    n = prob.pts.shape[0]
+    d0 = prob.scaled_distances(p)
+    cap = float(d0 @ d0) / n * (1.0 + tol) ** 2
+    if not cap > 0:
+        return p
+    lo, hi = (np.broadcast_to(np.asarray(b, dtype=np.float64), p.shape) for b in bounds)
+    floor = (0.5 * min(float(np.min(prob.margin(p))), 1e-9) if prob.zg is not None
+             else None)
+    best = p
+    for _ in range(POLISH_ROUNDS):
+        step = _polish_step(prob, best, cap, floor, lo, hi)
+        if step is None:
+            break
+        best = step
+    return best
+
+
+def _polish_step(prob, p, cap, floor, lo, hi):
+    """One round of :func:`polish` from p: the confirmed better point, or None."""
+    n = prob.pts.shape[0]
+    d, u, jd, ju = prob.evaluate(p)
+    s0, u0 = float(d @ d) / n, float(u @ u) / n
+    gs, gu = 2.0 * (jd.T @ d) / n, 2.0 * (ju.T @ u) / n
+    hs, hu = 2.0 * (jd.T @ jd) / n, 2.0 * (ju.T @ ju) / n
+
+    def s_model(x):
+        return s0 + gs @ x + 0.5 * x @ hs @ x
+
+    cons = [{"type": "ineq", "fun": lambda x: np.array([cap - s_model(x)]),
+             "jac": lambda x: -(gs + hs @ x)[None, :]}]
+    if floor is not None:
+        cons.append({"type": "ineq",
+                     "fun": lambda x: prob.margin(p + x, POLISH_SAMPLES) - floor})
+    with np.errstate(all="ignore"):
+        sol = minimize(lambda x: (gu @ x + 0.5 * x @ hu @ x) / u0, np.zeros(p.size),
+                       jac=lambda x: (gu + hu @ x) / u0, method="SLSQP",
+                       bounds=Bounds(lo - p, hi - p), constraints=cons,
+                       options={"maxiter": 50, "ftol": 1e-12})
+    x = sol.x
+    for _ in range(POLISH_HALVINGS):
+        q = p + x
+        if np.all(np.isfinite(q)) and prob.feasible(q) and np.all(q >= lo) and np.all(q <= hi):
+            dq, uq = prob.distances(q, scaled=True), prob.distances(q)
+            if float(dq @ dq) / n <= cap and float(uq @ uq) / n < u0 * (1.0 - 1e-12):
+                return q
+        x = 0.5 * x
+    return None
+
+
+def _diagnostics(prob, p, active_mask, center0, scale, center_box):
+    """At the solution: the parameters the lines do not determine (weak), the centre's
+    standard error and whether it ends on the box (at_bound), the line-clustered covariance."""
     k, delta = prob.split(p)
-    dist_px = prob.scaled_distances(p) * scale
     # which parameters the lines determine: column-scaled Jacobian at the solution
     jac = prob.jacobian(p)
     norms = np.linalg.norm(jac, axis=0)
-    names = [f"k{e}" for e in exponents] + (["centre x", "centre y"] if prob.nc else [])
+    names = ([f"k{int(e)}" for e in prob.e] + (["centre x", "centre y"] if prob.nc else []))
     weak = [nm for nm, c in zip(names, norms) if not c > 1e-9 * max(np.max(norms), 1e-300)]
     if not weak:
         sv = np.linalg.svd(jac / norms, compute_uv=False)
         if sv[-1] <= 1e-7 * sv[0]:
             weak = ["a combination of " + ", ".join(names)]
     center_std, at_bound = np.full(2, np.nan), []
-    cov = _line_clustered_covariance(jac, prob.residuals(p), offsets)
+    res = prob.residuals(p)
+    cov = _line_clustered_covariance(jac, res, prob.offsets)
     if prob.nc:
         # standard errors: cov(p) = s^2 (J^T J)^-1, s^2 = sum r^2 / (N - P) (normalised units)
-        res = prob.residuals(p)
         dof = max(res.size - p.size, 1)
         try:
             cov_iid = np.linalg.inv(jac.T @ jac) * (float(res @ res) / dof)
@@ -274,12 +413,8 @@ def refine(points, offsets, center0, scale, exponents, k0, kind="polynomial",
             tol = 1e-4 * np.maximum(hi - lo, 1e-9)
             at_bound = [ax for i, ax in enumerate("xy")
                         if c[i] - lo[i] <= tol[i] or hi[i] - c[i] <= tol[i]
-                        or sol.active_mask[prob.nk + i] != 0]
-    return {"k": k.copy(), "center": np.asarray(center0, dtype=np.float64) + scale * delta,
-            "cost": robust_cost(dist_px, loss, f_scale_px), "distances": dist_px,
-            "nfev": int(nfev), "irls": rounds, "success": bool(sol.success),
-            "message": sol.message, "weak": weak, "center_std": center_std,
-            "at_bound": at_bound, "cov": cov}
+                        or active_mask[prob.nk + i] != 0]
+    return {"weak": weak, "center_std": center_std, "at_bound": at_bound, "cov": cov}
 
 
 def _line_clustered_covariance(jac, res, offsets):
