@@ -1,5 +1,6 @@
 """fit_lines: the radial model from points on straight lines -- normalisation, the algebraic
-step, the centre search, least-squares refinement, the zoom factor -- and its result.
+step, the centre search, least-squares refinement and its polish, the zoom factor -- and its
+result.
 """
 import numbers
 import time

@@ -48,7 +48,11 @@ class FitResult:
     rms_source : float or None
         The refinement's objective: RMS of the point-to-line distances divided by the local
         magnification of the correction, i.e. about the distances in the source image (pixels);
-        None when no refinement ran or its model was refused.
+        None when no refinement ran or its model was refused. With the linear loss it lies
+        within 0.05 % of the least-squares minimum (the polish, gpudist.fit.refine.polish).
+    heldout_before, heldout_after, starts
+        None from fit_lines; :func:`gpudist.fit_image` sets them (held-out straightness,
+        source pixels, and the runs of its starts).
     algebraic_model : RadialModel or None
         The algebraic step's solution at the chosen centre (unzoomed).
     iterations : dict
