@@ -64,6 +64,7 @@ class _Projected:
         self.starts = offsets[:-1]
         self.n = np.diff(offsets)
         self.e = np.asarray(exponents, dtype=np.float64)
+        self.ie = np.asarray(exponents, dtype=np.int64)
         self.kind = kind
         self.nk = self.e.size
         self.nc = 2 if optimize_center else 0
@@ -83,13 +84,26 @@ class _Projected:
     def _per_point(self, a):
         return np.repeat(a, self.n, axis=0)
 
+    def _powers(self, r):
+        """r^e_j for every exponent (M, nk), by repeated products (integer exponents; a
+        float power is several times slower)."""
+        out = np.empty((r.size, self.nk))
+        acc = np.ones_like(r)
+        done = 0
+        for j in np.argsort(self.ie):
+            for _ in range(self.ie[j] - done):
+                acc = acc * r
+            done = self.ie[j]
+            out[:, j] = acc
+        return out
+
     def split(self, p):
         return p[:self.nk], (p[self.nk:self.nk + self.nc] if self.nc else np.zeros(2))
 
     def corrected(self, k, delta):
         d = self.pts - delta
         r = np.hypot(d[:, 0], d[:, 1])
-        rp = r[:, None] ** self.e[None, :]                   # (N, nk)
+        rp = self._powers(r)                                 # (N, nk)
         lr = 1.0 + rp @ k
         u = d * lr[:, None] if self.kind == "polynomial" else d / lr[:, None]
         return d, r, rp, lr, u
@@ -122,22 +136,33 @@ class _Projected:
         """:meth:`distances` divided by the local magnification (pixels of the source)."""
         return self.distances(p, scaled=True)
 
-    def margin(self, p, samples=256):
-        """g'(r) up to the factor L^2 at ``samples`` radii over [0, r_max], r_max the farthest
-        zoom-grid point (an image corner) from the centre: polynomial L + r L', division L and
-        L - r L' (both rows); all positive where the model is invertible (g increasing, no
-        pole). None without a grid."""
+    def margin(self, p, samples=256, jacobian=False):
+        """g'(r) up to the factor L^2 at ``samples`` radii t r_max, t over [0, 1], r_max the
+        farthest zoom-grid point (an image corner) from the centre: polynomial L + r L',
+        division L and L - r L' (both rows); all positive where the model is invertible (g
+        increasing, no pole). With ``jacobian``: (margin, d margin / dp). None without a
+        grid."""
         if self.zg is None:
             return None
         k, delta = self.split(p)
-        r_max = float(np.max(np.hypot(*(self.zg - delta).T)))
-        r = np.linspace(0.0, r_max, samples)
-        rp = r[:, None] ** self.e[None, :]
-        lr = 1.0 + rp @ k
-        rdl = (rp * self.e) @ k                                        # r L'(r)
-        if self.kind == "polynomial":
-            return lr + rdl
-        return np.concatenate([lr, lr - rdl])
+        far = self.zg - delta
+        i = int(np.argmax(np.hypot(*far.T)))
+        r_max = float(np.hypot(*far[i]))
+        t = np.linspace(0.0, 1.0, samples)
+        rp = self._powers(t * r_max)
+        factors = [1.0 + self.e] if self.kind == "polynomial" else [np.ones_like(self.e),
+                                                                    1.0 - self.e]
+        value = np.concatenate([1.0 + (rp * f) @ k for f in factors])
+        if not jacobian:
+            return value
+        cols = []
+        for f in factors:
+            dk = rp * f                                      # d row / dk_j = f_j r^e_j
+            # d row / d delta = (sum_j f_j k_j e_j r^(e_j - 1)) t d r_max / d delta
+            slope = (rp * f * self.e) @ k / np.where(t > 0, t * r_max, 1.0)
+            dd = np.outer(slope * t, -far[i] / r_max) if self.nc else np.zeros((samples, 0))
+            cols.append(np.hstack([dk, dd]))
+        return value, np.concatenate(cols)
 
     def feasible(self, p, samples=256):
         """True when the model is invertible over the zoom grid's extent (:meth:`margin`
@@ -365,8 +390,9 @@ def _polish_step(prob, p, cap, floor, lo, hi):
     cons = [{"type": "ineq", "fun": lambda x: np.array([cap - s_model(x)]),
              "jac": lambda x: -(gs + hs @ x)[None, :]}]
     if floor is not None:
-        cons.append({"type": "ineq",
-                     "fun": lambda x: prob.margin(p + x, POLISH_SAMPLES) - floor})
+        m0, g = prob.margin(p, POLISH_SAMPLES, jacobian=True)
+        c = m0 - floor
+        cons.append({"type": "ineq", "fun": lambda x: c + g @ x, "jac": lambda x: g})
     with np.errstate(all="ignore"):
         sol = minimize(lambda x: (gu @ x + 0.5 * x @ hu @ x) / u0, np.zeros(p.size),
                        jac=lambda x: (gu + hu @ x) / u0, method="SLSQP",
