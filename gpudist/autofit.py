@@ -174,9 +174,12 @@ class _Fitter:
         self.min_lines = min_lines
 
     def __call__(self, arrays, center, params, search="local", zoom=False, free=None):
+        # unpolished: the rounds, folds and starts are compared with one another, and the
+        # polish moves the model along what the lines leave loose
         return fit_lines(arrays, image_size=self.size, center=center,
                          optimize_center=self.free if free is None else free, kind=self.kind,
-                         params=params, zoom=zoom, loss=self.loss, center_search=search)
+                         params=params, zoom=zoom, loss=self.loss, center_search=search,
+                         polish=False)
 
     def robust(self, arrays, scores, center, params, search="local"):
         """Fit, drop the outlying lines, refit (twice at most). Returns (fit, arrays, scores,

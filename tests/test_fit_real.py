@@ -101,3 +101,10 @@ def test_rubiks_published_model_has_a_pole_in_the_frame(shared_data):
     k = res.model.coeffs / res.model.coeffs[0]
     r = far_radius(res.model.center, size)
     assert 0 < 1 + k[2] * r ** 2 + k[4] * r ** 4 < 1e-3        # on the edge of the set
+    # the least-squares solution alone: best in source pixels, not in IPOL's measure
+    plain = fit_lines(lines, image_size=size, optimize_center=True, kind="division",
+                      zoom=False, polish=False)
+    assert plain.rms_after > straightness(pub, lines) > res.rms_after
+    assert plain.rms_source <= res.rms_source <= plain.rms_source * (1 + 5e-4)
+    with pytest.raises(TypeError, match="polish: expected a bool"):
+        fit_lines(lines, image_size=size, polish="yes")

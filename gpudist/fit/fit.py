@@ -139,6 +139,7 @@ class _Problem:
     c0: np.ndarray              # the start (moved into the box)
     box: tuple = None           # the centre box (lo, hi), pixels, or None
     notes: list = field(default_factory=list)
+    polish: bool = True
     centres_tried: int = 0
     nfev: int = 0
 
@@ -196,14 +197,15 @@ def _center_bound(value):
 
 
 def _problem(lines, image_size, center, optimize_center, kind, params, zoom, loss, device,
-             center_bound, center_search):
+             center_bound, center_search, polish):
     """fit_lines' arguments checked (in this order: the messages name the first bad one)."""
     size = as_size(image_size, "image_size")
     kind = choice(kind, "kind", KINDS)
     loss = choice(loss, "loss", LOSSES)
     center_search = choice(center_search, "center_search", CENTER_SEARCHES)
     exponents = _params(params)
-    for flag, value in (("optimize_center", optimize_center), ("zoom", zoom)):
+    for flag, value in (("optimize_center", optimize_center), ("zoom", zoom),
+                        ("polish", polish)):
         if not isinstance(value, (bool, np.bool_)):
             raise TypeError(f"{flag}: expected a bool, got {value!r}")
     bound = _center_bound(center_bound)
@@ -213,7 +215,7 @@ def _problem(lines, image_size, center, optimize_center, kind, params, zoom, los
     mid = np.array([(w - 1) / 2.0, (h - 1) / 2.0])
     c0 = mid if center is None else as_finite_vector(center, "center", length=2)
     prob = _Problem(ls, line_moments(device), size, kind, loss, exponents,
-                    bool(optimize_center), center_search, c0)
+                    bool(optimize_center), center_search, c0, polish=bool(polish))
     if optimize_center and bound is not None:
         prob.box = (mid - bound * np.array([w, h]), mid + bound * np.array([w, h]))
         inside = np.clip(c0, *prob.box)
@@ -272,7 +274,7 @@ def _polished(prob, cand):
     """The chosen refinement polished (:func:`gpudist.fit.refine.polish`: of the models the
     lines cannot tell apart in source pixels, the straightest in undistorted pixels); linear
     loss only, kept where the polished model is refused."""
-    if prob.loss != "linear" or not cand.usable:
+    if not prob.polish or prob.loss != "linear" or not cand.usable:
         return cand
     out = refine_polished(prob.ls.points, prob.ls.offsets, cand.algebraic.center, cand.scale,
                           prob.exponents, cand.refined, kind=prob.kind,
@@ -369,7 +371,7 @@ def _nothing_determined(prob, first, before, timings, t_start):
 
 def fit_lines(lines, image_size, center=None, optimize_center=False, kind="polynomial",
               params=(2, 4), zoom=True, loss="linear", device=None, center_bound=CENTER_BOUND,
-              center_search="grid"):
+              center_search="grid", polish=True):
     """Estimate a radial distortion model from points on straight lines.
 
     >>> res = fit_lines(read_lines("lines.txt"), image_size=(1072, 712),
@@ -411,6 +413,11 @@ def fit_lines(lines, image_size, center=None, optimize_center=False, kind="polyn
         pattern about the start and refines the CENTER_REFINED best (robust to a poor start);
         ``"local"`` solves it at the start only and refines from there (about 25 times fewer
         algebraic solves; for a start already near the centre, e.g. a previous fit's).
+    polish : bool
+        With the linear loss: of the models whose source-pixel RMS is within 0.05 % of the
+        least-squares minimum (lines cannot tell them apart), keep the one straightest in
+        undistorted pixels (:func:`gpudist.fit.refine.polish`). False: the least-squares
+        solution itself.
 
     Returns
     -------
@@ -418,7 +425,7 @@ def fit_lines(lines, image_size, center=None, optimize_center=False, kind="polyn
     """
     t_start = time.perf_counter()
     prob = _problem(lines, image_size, center, optimize_center, kind, params, zoom, loss,
-                    device, center_bound, center_search)
+                    device, center_bound, center_search, polish)
     identity = RadialModel(prob.c0, [1.0], image_size=prob.size)
     before = prob.engine.energies(prob.ls, identity)
     timings = {"setup": (time.perf_counter() - t_start) * 1e3}

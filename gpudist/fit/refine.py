@@ -41,7 +41,7 @@ _IRLS_MAX = 30
 #: pixels is kept: POLISH_ROUNDS rounds on local models, each step halved at most
 #: POLISH_HALVINGS times, invertibility held at POLISH_SAMPLES radii (checked at 256).
 POLISH_TOL = 5e-4
-POLISH_ROUNDS = 2
+POLISH_ROUNDS = 1
 POLISH_HALVINGS = 6
 POLISH_SAMPLES = 32
 
