@@ -180,15 +180,13 @@ class _Projected:
     def jacobian(self, p, scaled=True):
         """d residuals / dp (N, P + 2 or P); without ``scaled``, of the weighted distances
         undivided by the magnification (undistorted units)."""
-        nv, m, jd, dm = self._derivatives(p)
-        if not scaled:
-            return self.sw[:, None] * jd
-        return self.sw[:, None] * (jd / m[:, None] - (nv / m ** 2)[:, None] * dm)
+        return self.evaluate(p)[2 if scaled else 3]
 
     def evaluate(self, p):
         """Distances and their Jacobians from one pass: (scaled distances (N,), distances
         (N,), jacobian(p), jacobian(p, scaled=False))."""
         nv, m, jd, dm = self._derivatives(p)
+        # d(dist / m) = jd / m - dist dm / m^2
         return (nv / m, nv, self.sw[:, None] * (jd / m[:, None] - (nv / m ** 2)[:, None] * dm),
                 self.sw[:, None] * jd)
 
