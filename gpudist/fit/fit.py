@@ -395,8 +395,7 @@ def fit_lines(lines, image_size, center=None, optimize_center=False, kind="polyn
     params : sequence of int
         Powers j of the free coefficients k_j (k_0 = 1 before zoom); default (2, 4).
     zoom : bool
-        Apply the zoom factor s_min (the coefficients are multiplied, polynomial, or divided,
-        division, by s).
+        Apply the zoom factor s_min (coefficients times s, polynomial; divided, division).
     loss : {"linear", "huber", "soft_l1", "cauchy", "arctan"}
         Loss of the refinement (robust ones with an inlier scale of 1 px).
     device
@@ -414,10 +413,8 @@ def fit_lines(lines, image_size, center=None, optimize_center=False, kind="polyn
         ``"local"`` solves it at the start only and refines from there (about 25 times fewer
         algebraic solves; for a start already near the centre, e.g. a previous fit's).
     polish : bool
-        With the linear loss: of the models whose source-pixel RMS is within 0.05 % of the
-        least-squares minimum (lines cannot tell them apart), keep the one straightest in
-        undistorted pixels (:func:`gpudist.fit.refine.polish`). False: the least-squares
-        solution itself.
+        With the linear loss, keep of the models within 0.05 % of the least-squares source
+        RMS the straightest in undistorted pixels (:func:`gpudist.fit.refine.polish`).
 
     Returns
     -------
