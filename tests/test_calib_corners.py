@@ -10,7 +10,7 @@ import pytest
 from gpudist.calib import board_points, calibrate
 from gpudist.calib.corners import refine_corners
 from gpudist.calib.homography import find_homographies, find_homography
-from gpudist.calib.lm import normal_blocks, schur_inverse
+from gpudist.calib.lm import schur_inverse
 from gpudist.calib.refine import Problem
 from gpudist.calib.render import _board_coordinates, render_chessboard
 from gpudist.models.camera import CameraModel
@@ -103,9 +103,8 @@ def test_schur_solver_matches_scipy():
     np.testing.assert_allclose(da, db, rtol=0, atol=1e-6)      # k3: std about 0.1
     assert np.sum(a.fun ** 2) <= np.sum(b.fun ** 2) * (1 + 1e-12)
     # the covariance by blocks is the dense inverse
-    r, G, E = p.blocks(a.x)
     J = p.jacobian(a.x, sparse=False)
-    inv = schur_inverse(*normal_blocks(r, G, E, p.starts)[:3])
+    inv = schur_inverse(*p.normal(a.x)[2:5])
     np.testing.assert_allclose(inv, np.linalg.inv(J.T @ J), rtol=1e-7,
                                atol=1e-9 * np.abs(inv).max())
 

@@ -11,8 +11,9 @@ from ..models.camera import CameraModel
 from ..models.rotations import rotation_vector
 from .checks import check_solution, check_views
 from .homography import find_homographies
-from .projection import compare_up_to_scale, planar_projection_matrices
-from .refine import DISTORTIONS, INTRINSIC_NAMES, Problem, rodrigues_many
+from .projection import compare_up_to_scale_many, planar_projection_matrices
+from .refine import DISTORTIONS, INTRINSIC_NAMES, Problem
+from .reprojection import rodrigues_many
 from .result import CalibrationResult
 from .zhang import extrinsics_from_homographies, focal_from_homographies, \
     intrinsics_from_homographies
@@ -94,13 +95,14 @@ def _initial_intrinsics(homographies, image_size, fix_skew, fix_principal_point,
     return focal_from_homographies(homographies, centre, 1.0 if fix_aspect_ratio else None)
 
 
-def _undistort_near(camera, points, iterations=8):
+def _undistort_near(camera, points, start=None, iterations=8):
     """Undistorted pixels of points the calibration fitted (inside the lens's well-behaved
-    region): plain Newton on d(x) = x_d from x = x_d, vectorised; the points where it does not
+    region): plain Newton on d(x) = x_d, vectorised, from ``start`` (normalised (n, 2), e.g.
+    the model's projections of the same points) or from x = x_d; the points where it does not
     reach 1e-10 px fall back to CameraModel.undistort_points (and, where that fails too, keep
     their distorted position)."""
     xd = camera.to_normalized(points)
-    x = xd.copy()
+    x = xd.copy() if start is None else np.array(start, dtype=np.float64)
     tol = 1e-10 / max(camera.fx, camera.fy)
     for _ in range(iterations):
         res = distort_normalized(x, camera.dist) - xd
@@ -137,17 +139,21 @@ def _uncertainties(problem, cov):
 
 
 def _projection_matrices(problem, planar, imgs, camera, Rs, tvecs):
-    """Step 2: P_i by normalised DLT on the undistorted control points (eq. 27); with their
-    reprojection rms on those points (V,) and their deviation from K [R_i t_i] (V,)."""
-    und = np.split(_undistort_near(camera, np.concatenate(imgs)),
+    """Step 2: P_i by normalised DLT on the undistorted control points (eq. 27), the
+    undistortion and the homographies' refinement started from the calibrated model (its
+    projections, K [r1 r2 t]); with their reprojection rms on those points (V,) and their
+    deviation from K [R_i t_i] (V,)."""
+    Xc = Rs[:, :, :2] @ problem.padded.X.transpose(0, 2, 1) + tvecs[:, :, None]
+    model = problem.padded.unpad(Xc[:, :2] / Xc[:, 2:3])                  # (n, 2) normalised
+    und = np.split(_undistort_near(camera, np.concatenate(imgs), model),
                    np.cumsum(problem.counts)[:-1])
-    Ps = planar_projection_matrices(planar, und, camera.K)
+    Q = camera.K @ np.concatenate([Rs, tvecs[:, :, None]], axis=2)        # K [R t]
+    Ps = planar_projection_matrices(planar, und, camera.K, start=Q[:, :, [0, 1, 3]])
     q = np.einsum("nij,nj->ni", Ps[problem.view][:, :, [0, 1, 3]],
                   np.column_stack([problem.X[:, :2], np.ones(len(problem.X))]))
     e = q[:, :2] / q[:, 2:3] - np.concatenate(und)
     p_rms = np.sqrt(np.add.reduceat(np.sum(e * e, axis=1), problem.starts) / problem.counts)
-    Q = camera.K @ np.concatenate([Rs, tvecs[:, :, None]], axis=2)
-    return Ps, p_rms, np.array([compare_up_to_scale(P, Qi) for P, Qi in zip(Ps, Q)])
+    return Ps, p_rms, compare_up_to_scale_many(Ps, Q)
 
 
 def calibrate(object_points, image_points, image_size, distortion="k1k2p1p2k3", fix_skew=True,
@@ -246,7 +252,7 @@ def calibrate(object_points, image_points, image_size, distortion="k1k2p1p2k3", 
     check_solution(K, rms, image_size)
     splits = np.cumsum(problem.counts)[:-1]
     per_view = np.sqrt(np.add.reduceat(sq, problem.starts) / problem.counts)
-    cov = problem.covariance(sol.x)
+    cov = problem.covariance(sol.x, sol.normal)
     std, std_ext, cov_named = _uncertainties(problem, cov)
     camera = CameraModel(K, dist, image_size)
     Rs = rodrigues_many(rvecs)

@@ -16,15 +16,23 @@ def _same_view(a, b, tol):
 
 def check_views(image_points, image_size, names, min_views=MIN_DISTINCT_VIEWS):
     """Every view's points inside the (w, h) frame; at least ``min_views`` distinct views
-    (a view repeated adds no constraint)."""
+    (a view repeated adds no constraint). Two views are the same when they have as many points
+    and no point moved by more than 1e-6 of the frame; only views whose mean points are that
+    close are compared point by point."""
     w, h = image_size
-    for name, pts in zip(names, image_points):
-        points_in_frame(pts, image_size, f"image_points: {name}")
+    try:
+        points_in_frame(image_points, image_size, "image_points")
+    except ValueError:                                      # name the view
+        for name, pts in zip(names, image_points):
+            points_in_frame(pts, image_size, f"image_points: {name}")
     tol = 1e-6 * max(w, h)
+    means = np.array([p.mean(axis=0) for p in image_points])
+    close = np.abs(means[:, None, :] - means[None, :, :]).max(axis=2) <= tol    # (V, V)
+    np.fill_diagonal(close, False)
     distinct = []
-    for name, pts in zip(names, image_points):
-        if not any(_same_view(pts, other, tol) for _, other in distinct):
-            distinct.append((name, pts))
+    for i, pts in enumerate(image_points):
+        if not any(_same_view(pts, image_points[j], tol) for j in distinct if close[i, j]):
+            distinct.append(i)
     if len(distinct) < min_views:
         raise ValueError(f"image_points: expected at least {min_views} distinct views, got "
                          f"{len(distinct)} among {len(names)} (views repeated: they add no "

@@ -87,7 +87,7 @@ def _reproject(m, x, d, mask):
     return r, J
 
 
-def find_homographies(srcs, dsts, refine=True, max_iter=100):
+def find_homographies(srcs, dsts, refine=True, max_iter=100, start=None):
     """:func:`find_homography` of many views at once (vectorised): normalised DLT, then
     Levenberg-Marquardt on the reprojection error in the normalised frames with the entry of
     largest magnitude held; converged to machine precision.
@@ -97,6 +97,9 @@ def find_homographies(srcs, dsts, refine=True, max_iter=100):
     srcs, dsts : sequences of V (N_i, 2) arrays, N_i >= 4
     refine : bool
         False: the normalised DLT alone.
+    start : (V, 3, 3), optional
+        Homographies near the solution, e.g. those of a calibrated camera: the refinement
+        starts there instead of at the DLT (same optimum, fewer iterations).
 
     Returns
     -------
@@ -110,13 +113,10 @@ def find_homographies(srcs, dsts, refine=True, max_iter=100):
                         np.ones(S.shape[:2] + (1,))], axis=2)
     x[~mask] = (0.0, 0.0, 1.0)                                      # padding: harmless
     d = (D @ Td[:, :2, :2].transpose(0, 2, 1) + Td[:, None, :2, 2]) * mask[..., None]
-    xa = x * mask[..., None]
-    A = np.zeros((len(S), 2 * S.shape[1], 9))
-    A[:, 0::2, 0:3] = xa
-    A[:, 0::2, 6:9] = -d[..., 0:1] * xa
-    A[:, 1::2, 3:6] = xa
-    A[:, 1::2, 6:9] = -d[..., 1:2] * xa
-    m = np.linalg.svd(A, full_matrices=False)[2][:, -1]            # (V, 9)
+    if start is None or not refine:
+        m = _dlt_normalised(x, d, mask)
+    else:                                   # start in the normalised frames: Td H Ts^-1
+        m = (Td @ np.asarray(start, dtype=np.float64) @ np.linalg.inv(Ts)).reshape(-1, 9)
     fixed = np.argmax(np.abs(m), axis=1)
     m = m / m[np.arange(len(m)), fixed][:, None]
     keep = np.ones_like(m)
@@ -126,6 +126,18 @@ def find_homographies(srcs, dsts, refine=True, max_iter=100):
     Hs = np.linalg.solve(Td, m.reshape(-1, 3, 3) @ Ts)
     Hs /= np.linalg.norm(Hs, axis=(1, 2))[:, None, None]
     return Hs * np.where(Hs[:, 2, 2] < 0, -1.0, 1.0)[:, None, None]
+
+
+def _dlt_normalised(x, d, mask):
+    """The DLT in the normalised frames: the right singular vector (V, 9) of the smallest
+    singular value of each view's (2 N, 9) system (Hartley & Zisserman, alg. 4.2)."""
+    xa = x * mask[..., None]
+    A = np.zeros((len(x), 2 * x.shape[1], 9))
+    A[:, 0::2, 0:3] = xa
+    A[:, 0::2, 6:9] = -d[..., 0:1] * xa
+    A[:, 1::2, 3:6] = xa
+    A[:, 1::2, 6:9] = -d[..., 1:2] * xa
+    return np.linalg.svd(A, full_matrices=False)[2][:, -1]
 
 
 def _lm_homographies(m, keep, x, d, mask, max_iter):

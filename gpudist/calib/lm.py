@@ -16,49 +16,16 @@ import numpy as np
 
 @dataclass(frozen=True)
 class LMResult:
-    """x : solution; fun : (2 N,) residuals at x; nfev : residual evaluations; niter : accepted
-    steps; converged : bool."""
+    """x : solution; fun : residuals at x (as ``normal`` returns them); nfev : residual
+    evaluations; niter : accepted steps; converged : bool; normal : the normal equations at x
+    (``normal(x)``'s tuple) when the last evaluation had them, else None."""
 
     x: np.ndarray
     fun: np.ndarray
     nfev: int
     niter: int
     converged: bool
-
-
-def by_view(a, starts):
-    """Rows of ``a`` (n, ...) grouped by view into a zero-padded (V, n_max, ...) array."""
-    n = len(a)
-    counts = np.diff(np.append(starts, n))
-    if np.all(counts == counts[0]):
-        return a.reshape((len(starts), counts[0]) + a.shape[1:])
-    k = np.arange(counts.max())
-    valid = k[None, :] < counts[:, None]
-    out = a[np.where(valid, starts[:, None] + k[None, :], 0)]
-    out[~valid] = 0.0
-    return out
-
-
-def normal_blocks(r, G, E, starts):
-    """The blocks of J^T J and J^T r.
-
-    Parameters
-    ----------
-    r : (n, 2) residuals; G : (n, 2, ng) global Jacobian; E : (n, 2, 6) pose Jacobian
-    starts : (V,) index of each view's first point (points grouped by view)
-
-    Returns
-    -------
-    U (ng, ng), W (V, ng, 6), Vb (V, 6, 6), g (ng,), e (V, 6)
-    """
-    n, _, ng = G.shape
-    n_views = len(starts)
-    Gf, rf = G.reshape(2 * n, ng), r.reshape(2 * n)
-    Gp = by_view(G, starts).reshape(n_views, -1, ng)
-    Ep = by_view(E, starts).reshape(n_views, -1, 6)
-    rp = by_view(r, starts).reshape(n_views, -1, 1)
-    EpT = Ep.transpose(0, 2, 1)
-    return (Gf.T @ Gf, Gp.transpose(0, 2, 1) @ Ep, EpT @ Ep, Gf.T @ rf, (EpT @ rp)[..., 0])
+    normal: tuple = None
 
 
 def schur_solve(U, W, Vb, g, e, lam=0.0):
@@ -115,32 +82,30 @@ def _scaled_gradient(grad, diag, cost):
         max(np.sqrt(cost), 1e-300)
 
 
-def levenberg_marquardt(blocks, x0, ng, starts, max_iter=200, gtol=1e-12, ftol=1e-18,
-                        xtol=1e-15):
+def levenberg_marquardt(normal, x0, ng, max_iter=200, gtol=1e-12, ftol=1e-18, xtol=1e-15):
     """Minimise |r(x)|^2 with x = (global (ng,), poses (V, 6) flattened).
 
     Parameters
     ----------
-    blocks : callable x -> (r (n, 2), G (n, 2, ng), E (n, 2, 6)); ``blocks(x, False)``
-        returns only r
-    x0 : (ng + 6 V,) start; starts : (V,) first point of each view
+    normal : callable x -> (r, cost, U, W, Vb, g, e), the residuals, |r|^2 and the blocks of
+        the normal equations (module docstring); ``normal(x, False)`` returns (r, cost)
+    x0 : (ng + 6 V,) start
     max_iter : accepted or rejected steps at most
     gtol : converged when every column of J is this close to orthogonal to r
         (:func:`_scaled_gradient`); ftol : or, after one last step, when the step would
-        decrease the cost by less than ftol relative (predicted); xtol : or when a rejected step is below
-        xtol (|x| + xtol)
+        decrease the cost by less than ftol relative (predicted); xtol : or when a rejected
+        step is below xtol (|x| + xtol)
 
     Returns
     -------
     LMResult
     """
     x = np.array(x0, dtype=np.float64)
-    r, G, E = blocks(x)
-    cost = float(np.sum(r * r))
+    eq = normal(x)
     lam, nfev, niter, converged = 1e-4, 1, 0, False
-    U, W, Vb, g, e = normal_blocks(r, G, E, starts)
-    grad, diag = _gradient_and_diagonal(U, Vb, g, e)
     for _ in range(max_iter):
+        r, cost, U, W, Vb, g, e = eq
+        grad, diag = _gradient_and_diagonal(U, Vb, g, e)
         if _scaled_gradient(grad, diag, cost) <= gtol:
             converged = True
             break
@@ -151,24 +116,22 @@ def levenberg_marquardt(blocks, x0, ng, starts, max_iter=200, gtol=1e-12, ftol=1
         if -grad @ dx + lam * np.sum(diag * dx * dx) <= ftol * cost:
             # a step this small is below what the cost can show (rounding) and well inside
             # the region where the quadratic model holds: take it and stop
-            x = trial if np.all(np.isfinite(trial)) else x
-            r = blocks(x, False)
-            nfev += 1
+            if np.all(np.isfinite(trial)):
+                x, eq = trial, normal(trial)        # the blocks: for the covariance
+                nfev += 1
             converged = True
             break
         # the Jacobian with the residuals: a step is accepted far more often than not
-        r_t, G_t, E_t = blocks(trial) if np.all(np.isfinite(dx)) else (np.inf, None, None)
+        eq_t = normal(trial) if np.all(np.isfinite(dx)) else None
         nfev += 1
-        cost_t = float(np.sum(r_t * r_t))
-        if cost_t <= cost:
-            x, cost, r, G, E = trial, cost_t, r_t, G_t, E_t
+        if eq_t is not None and eq_t[1] <= cost:
+            x, eq = trial, eq_t
             niter += 1
             lam = max(lam / 10.0, 1e-15)
-            U, W, Vb, g, e = normal_blocks(r, G, E, starts)
-            grad, diag = _gradient_and_diagonal(U, Vb, g, e)
         elif np.linalg.norm(dx) <= xtol * (np.linalg.norm(x) + xtol) or lam > 1e16:
             converged = lam <= 1e16             # no smaller step decreases the cost
             break
         else:
             lam *= 10.0
-    return LMResult(x=x, fun=r.reshape(-1), nfev=nfev, niter=niter, converged=converged)
+    return LMResult(x=x, fun=eq[0], nfev=nfev, niter=niter, converged=converged,
+                    normal=eq if len(eq) > 2 else None)

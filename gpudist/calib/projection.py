@@ -74,7 +74,7 @@ def compare_up_to_scale(P, Q):
     return float(min(np.linalg.norm(a - b), np.linalg.norm(a + b)))
 
 
-def planar_projection_matrices(plane_points, undistorted_points, K):
+def planar_projection_matrices(plane_points, undistorted_points, K, start=None):
     """:func:`projection_matrix` of many views of a planar target at once (the homographies
     by :func:`gpudist.calib.homography.find_homographies`).
 
@@ -83,12 +83,15 @@ def planar_projection_matrices(plane_points, undistorted_points, K):
     plane_points : sequence of V (N_i, 2) target points (Z = 0)
     undistorted_points : sequence of V (N_i, 2) ideal pixels
     K : (3, 3)
+    start : (V, 3, 3), optional
+        Homographies near the solution (e.g. K [r1 r2 t] of a calibration), where their
+        refinement starts.
 
     Returns
     -------
     (V, 3, 4), each ||P||_F = 1 with the points in front.
     """
-    H = find_homographies(plane_points, undistorted_points)
+    H = find_homographies(plane_points, undistorted_points, start=start)
     M = np.linalg.solve(K, H)
     # P ~ K [l m1, l m2, l^2 m1 x m2, l m3] = l [h1, h2, l K (m1 x m2), h3], sign(l) = that
     # of m3_z (t_z > 0)
@@ -98,9 +101,19 @@ def planar_projection_matrices(plane_points, undistorted_points, K):
     P = np.stack([H[:, :, 0], H[:, :, 1], p3, H[:, :, 2]], axis=2)
     P /= np.linalg.norm(P, axis=(1, 2))[:, None, None]
     # the sign that gives the points positive depth (as _oriented, per view)
+    counts = [len(p) for p in plane_points]
     X = np.concatenate(plane_points)
-    view = np.repeat(np.arange(len(P)), [len(p) for p in plane_points])
+    view = np.repeat(np.arange(len(P)), counts)
     w = np.einsum("nj,nj->n", P[view][:, 2, [0, 1, 3]], np.column_stack([X, np.ones(len(X))]))
-    starts = np.concatenate([[0], np.cumsum([len(p) for p in plane_points])[:-1]])
-    med = np.array([np.median(part) for part in np.split(w, starts[1:])])
+    if len(set(counts)) == 1:
+        med = np.median(w.reshape(len(P), -1), axis=1)
+    else:
+        med = np.array([np.median(part) for part in np.split(w, np.cumsum(counts)[:-1])])
     return P * np.where(med < 0, -1.0, 1.0)[:, None, None]
+
+
+def compare_up_to_scale_many(P, Q):
+    """:func:`compare_up_to_scale` of (V, 3, 4) stacks: (V,)."""
+    a = P / np.linalg.norm(P, axis=(1, 2))[:, None, None]
+    b = Q / np.linalg.norm(Q, axis=(1, 2))[:, None, None]
+    return np.minimum(np.linalg.norm(a - b, axis=(1, 2)), np.linalg.norm(a + b, axis=(1, 2)))

@@ -7,57 +7,20 @@ residuals and Jacobian is kept as a cross-check (``solve(method="scipy")``).
 Host maths only. Parameters: the free intrinsics, the free distortion coefficients, then per
 view a rotation vector and a translation (6 per view).
 """
+from dataclasses import replace
+
 import numpy as np
 import scipy.sparse as sp
 from scipy.optimize import least_squares
 
-from ..models.brown_conrady import distort_jacobian, distort_normalized
-from .lm import levenberg_marquardt, normal_blocks, schur_inverse
+from .lm import levenberg_marquardt, schur_inverse
+from .reprojection import PaddedViews, evaluate, normal_equations
 
 INTRINSIC_NAMES = ("fx", "fy", "cx", "cy", "skew")
 #: distortion option -> indices of the free coefficients in (k1, k2, p1, p2, k3)
 DISTORTIONS = {"k1k2": (0, 1), "k1k2p1p2": (0, 1, 2, 3), "k1k2p1p2k3": (0, 1, 2, 3, 4)}
 #: Jacobians with more entries than this are handed to the sparse trust-region solver
 DENSE_LIMIT = 4_000_000
-
-
-def _skew3(v):
-    """[v]_x for (N, 3) vectors: (N, 3, 3)."""
-    out = np.zeros((len(v), 3, 3))
-    out[:, 0, 1], out[:, 0, 2], out[:, 1, 2] = -v[:, 2], v[:, 1], -v[:, 0]
-    out[:, 1, 0], out[:, 2, 0], out[:, 2, 1] = v[:, 2], -v[:, 1], v[:, 0]
-    return out
-
-
-def rodrigues_many(rvecs):
-    """Rotation matrices of (V, 3) rotation vectors: (V, 3, 3), R = I + sin t [k]_x +
-    (1 - cos t) [k]_x^2 (series in t below 1e-5)."""
-    v = np.asarray(rvecs, dtype=np.float64)
-    t = np.linalg.norm(v, axis=1)
-    small = t < 1e-5
-    ts = np.where(small, 1.0, t)
-    a = np.where(small, 1.0 - t * t / 6.0, np.sin(ts) / ts)
-    b = np.where(small, 0.5 - t * t / 24.0, (1.0 - np.cos(ts)) / ts ** 2)
-    vx = _skew3(v)
-    return np.eye(3) + a[:, None, None] * vx + b[:, None, None] * (vx @ vx)
-
-
-def left_jacobians(rvecs):
-    """:func:`left_jacobian` of (V, 3) rotation vectors: (V, 3, 3)."""
-    v = np.asarray(rvecs, dtype=np.float64)
-    t = np.linalg.norm(v, axis=1)
-    small = t < 1e-5
-    ts = np.where(small, 1.0, t)
-    a = np.where(small, 0.5 - t * t / 24.0, (1 - np.cos(ts)) / ts ** 2)
-    b = np.where(small, 1.0 / 6.0 - t * t / 120.0, (ts - np.sin(ts)) / ts ** 3)
-    vx = _skew3(v)
-    return np.eye(3) + a[:, None, None] * vx + b[:, None, None] * (vx @ vx)
-
-
-def left_jacobian(rvec):
-    """Left Jacobian of SO(3) at rotation vector v: R(v + e) = exp([J_l e]_x) R(v) + O(e^2);
-    J_l = I + (1 - cos t)/t^2 [v]_x + (t - sin t)/t^3 [v]_x^2, t = |v|."""
-    return left_jacobians(np.asarray(rvec, dtype=np.float64)[None])[0]
 
 
 def distortion_derivatives(xy):
@@ -97,7 +60,7 @@ class Problem:
         self.X = np.column_stack([obj, np.zeros(len(obj))])
         self.m = np.concatenate([np.asarray(p, dtype=np.float64) for p in image_points])
         self.n_views = len(self.counts)
-        self.equal_counts = bool(np.all(self.counts == self.counts[0]))
+        self.padded = PaddedViews(object_points, image_points)
         # intrinsics (fx, fy, cx, cy, skew) = base + M q, q the free ones
         base = np.array([K0[0, 0], K0[1, 1], K0[0, 2], K0[1, 2], K0[0, 1]])
         cols, names = [], []
@@ -136,77 +99,39 @@ class Problem:
         ext = x[self.ng:].reshape(self.n_views, 6)
         return intr, dist, ext[:, :3], ext[:, 3:]
 
-    def _forward(self, x):
+    def evaluate(self, x, jacobian=True):
+        """:func:`gpudist.calib.reprojection.evaluate` at x: the residuals (V, 2, N), or the
+        augmented Jacobian (V, P, 2, N) (padded layout)."""
         intr, dist, rvecs, tvecs = self.unpack(x)
-        Rs = rodrigues_many(rvecs)
-        if self.equal_counts:                   # views as blocks: one batched product
-            Xv = self.X.reshape(self.n_views, -1, 3)
-            RX = Xv @ Rs.transpose(0, 2, 1)
-            Xc = (RX + tvecs[:, None, :]).reshape(-1, 3)
-            RX = RX.reshape(-1, 3)
-        else:
-            RX = np.einsum("nij,nj->ni", Rs[self.view], self.X)
-            Xc = RX + tvecs[self.view]
-        xy = Xc[:, :2] / Xc[:, 2:3]
-        xyd = distort_normalized(xy, dist)
-        fx, fy, cx, cy, s = intr
-        uv = np.column_stack([fx * xyd[:, 0] + s * xyd[:, 1] + cx, fy * xyd[:, 1] + cy])
-        return intr, dist, rvecs, RX, Xc, xy, xyd, uv
+        return evaluate(self.padded, intr, dist, rvecs, tvecs, self.M, self.dist_free,
+                        jacobian)
 
     def residuals(self, x):
         """(2 N,) projected minus observed pixels, interleaved (u0, v0, u1, v1, ...)."""
-        return (self._forward(x)[-1] - self.m).reshape(-1)
+        return self.padded.unpad(self.evaluate(x, False)).reshape(-1)
+
+    def normal(self, x, jacobian=True):
+        """The normal equations at x (:func:`gpudist.calib.reprojection.normal_equations`):
+        (r (V, 2, N), cost, U, W, Vb, g, e); without ``jacobian``, (r, cost)."""
+        if not jacobian:
+            r = self.evaluate(x, False)
+            return r, float(np.vdot(r, r))
+        J = self.evaluate(x)
+        return (J[:, -1],) + normal_equations(J, self.ng)
 
     def blocks(self, x, jacobian=True):
         """Residuals (n, 2) (projected minus observed) and, with ``jacobian``, their
         derivatives by the global parameters G (n, 2, ng) and by the own view's pose
-        E (n, 2, 6) (rotation vector, translation).
+        E (n, 2, 6) (rotation vector, translation); points grouped by view.
 
         Chain rule per point: d uv/d xyd = [[fx, s], [0, fy]]; d xyd/d xy (distort_jacobian);
         d xy/d Xc = [[1/Z, 0, -X/Z^2], [0, 1/Z, -Y/Z^2]]; d Xc/d r = -[R X]_x J_l(r);
         d Xc/d t = I.
         """
-        intr, dist, rvecs, RX, Xc, xy, xyd, uv = self._forward(x)
-        r = uv - self.m
         if not jacobian:
-            return r
-        fx, fy, cx, cy, s = intr
-        n = len(xy)
-        G = np.empty((n, 2, self.ng))
-        # global block: intrinsics (fx, fy, cx, cy, skew) through M, then distortion
-        d_intr = np.zeros((n, 2, 5))
-        d_intr[:, 0, 0] = xyd[:, 0]
-        d_intr[:, 1, 1] = xyd[:, 1]
-        d_intr[:, 0, 2] = 1.0
-        d_intr[:, 1, 3] = 1.0
-        d_intr[:, 0, 4] = xyd[:, 1]
-        nq = self.M.shape[1]
-        G[:, :, :nq] = (d_intr.reshape(2 * n, 5) @ self.M).reshape(n, 2, nq)
-        dd = distortion_derivatives(xy)[self.dist_free]
-        G[:, 0, nq:] = (fx * dd[:, 0] + s * dd[:, 1]).T         # [[fx, s], [0, fy]] d xyd
-        G[:, 1, nq:] = (fy * dd[:, 1]).T
-        # view block: d uv / d Xc = A2 (d xyd / d xy) (d xy / d Xc), element by element
-        Jd = distort_jacobian(xy, dist)                         # (n, 2, 2)
-        a0 = fx * Jd[:, 0, 0] + s * Jd[:, 1, 0]
-        a1 = fx * Jd[:, 0, 1] + s * Jd[:, 1, 1]
-        iz = 1.0 / Xc[:, 2]
-        E = np.empty((n, 2, 6))
-        for row, (u0, u1) in enumerate(((a0, a1), (fy * Jd[:, 1, 0], fy * Jd[:, 1, 1]))):
-            E[:, row, 3] = u0 * iz
-            E[:, row, 4] = u1 * iz
-            E[:, row, 5] = -(u0 * xy[:, 0] + u1 * xy[:, 1]) * iz
-        # d uv / d r = -(d uv / d Xc) [R X]_x J_l(r); a^T [p]_x = (a x p)^T
-        a, p = E[:, :, 3:], RX[:, None, :]
-        JRX = np.empty((n, 2, 3))                               # -(a x p), (n, 2, 3)
-        JRX[..., 0] = a[..., 2] * p[..., 1] - a[..., 1] * p[..., 2]
-        JRX[..., 1] = a[..., 0] * p[..., 2] - a[..., 2] * p[..., 0]
-        JRX[..., 2] = a[..., 1] * p[..., 0] - a[..., 0] * p[..., 1]
-        Jl = left_jacobians(rvecs)
-        if self.equal_counts:                                   # views as blocks: batched
-            E[:, :, :3] = (JRX.reshape(self.n_views, -1, 3) @ Jl).reshape(n, 2, 3)
-        else:
-            E[:, :, :3] = np.einsum("nik,nkl->nil", JRX, Jl[self.view])
-        return r, G, E
+            return self.padded.unpad(self.evaluate(x, False))
+        J = self.padded.unpad(self.evaluate(x)).transpose(0, 2, 1)         # (n, 2, P)
+        return J[..., -1], J[..., :self.ng], J[..., self.ng:-1]
 
     def jacobian(self, x, sparse=True):
         """d residuals / d x: (2 N, n_params), CSR when ``sparse`` else dense."""
@@ -241,8 +166,8 @@ class Problem:
         MINPACK LM when the Jacobian is small, else the sparse trust-region solver with LSMR).
         """
         if method == "schur":
-            return levenberg_marquardt(self.blocks, self.x0, self.ng, self.starts,
-                                       max_iter=max_nfev)
+            res = levenberg_marquardt(self.normal, self.x0, self.ng, max_iter=max_nfev)
+            return replace(res, fun=self.padded.unpad(res.fun).reshape(-1))
         size = 2 * len(self.m) * len(self.x0)
         if size <= DENSE_LIMIT:
             return least_squares(self.residuals, self.x0,
@@ -256,12 +181,10 @@ class Problem:
                              tr_options={"atol": 1e-14, "btol": 1e-14,
                                          "maxiter": 10 * len(self.x0)})
 
-    def covariance(self, x):
+    def covariance(self, x, normal=None):
         """Covariance of the free parameters: sigma^2 (J^T J)^-1 with sigma^2 the residual
         variance (sum r^2 / (2 N - n_params)); (n_params, n_params), by blocks
         (:func:`gpudist.calib.lm.schur_inverse`)."""
-        r, G, E = self.blocks(x)
-        U, W, Vb, _, _ = normal_blocks(r, G, E, self.starts)
-        dof = max(r.size - x.size, 1)
-        sigma2 = float(np.sum(r * r)) / dof
-        return sigma2 * schur_inverse(U, W, Vb)
+        r, cost, U, W, Vb, _, _ = self.normal(x) if normal is None else normal
+        dof = max(2 * int(self.counts.sum()) - x.size, 1)
+        return cost / dof * schur_inverse(U, W, Vb)
