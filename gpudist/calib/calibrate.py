@@ -6,14 +6,13 @@ Host maths only.
 import numpy as np
 
 from .._checks import as_size, choice
-from ..models.brown_conrady import distort_jacobian, distort_normalized
 from ..models.camera import CameraModel
 from ..models.rotations import rotation_vector
 from .checks import check_solution, check_views
 from .homography import find_homographies
 from .projection import compare_up_to_scale_many, planar_projection_matrices
 from .refine import DISTORTIONS, INTRINSIC_NAMES, Problem
-from .reprojection import rodrigues_many
+from .reprojection import distort5, distort5_jacobian, rodrigues_many
 from .result import CalibrationResult
 from .zhang import extrinsics_from_homographies, focal_from_homographies, \
     intrinsics_from_homographies
@@ -97,25 +96,25 @@ def _initial_intrinsics(homographies, image_size, fix_skew, fix_principal_point,
 
 def _undistort_near(camera, points, start=None, iterations=8):
     """Undistorted pixels of points the calibration fitted (inside the lens's well-behaved
-    region): plain Newton on d(x) = x_d, vectorised, from ``start`` (normalised (n, 2), e.g.
-    the model's projections of the same points) or from x = x_d; the points where it does not
-    reach 1e-10 px fall back to CameraModel.undistort_points (and, where that fails too, keep
-    their distorted position)."""
-    xd = camera.to_normalized(points)
-    x = xd.copy() if start is None else np.array(start, dtype=np.float64)
+    region): plain Newton on d(x) = x_d (:func:`gpudist.calib.reprojection.distort5`),
+    vectorised, from ``start`` (normalised (n, 2), e.g. the model's projections of the same
+    points) or from x = x_d; the points where it does not reach 1e-10 px fall back to
+    CameraModel.undistort_points (and, where that fails too, keep their distorted
+    position)."""
+    xd = camera.to_normalized(points).T
+    x = xd.copy() if start is None else np.array(start, dtype=np.float64).T
     tol = 1e-10 / max(camera.fx, camera.fy)
-    for _ in range(iterations):
-        res = distort_normalized(x, camera.dist) - xd
-        if np.abs(res).max() <= 0.01 * tol:
+    dist = camera.dist_full[:5]
+    for i in range(iterations + 1):
+        u, v, (r2, L, _, _, _) = distort5(x[0], x[1], dist)
+        res = np.stack([u, v]) - xd
+        if i == iterations or np.abs(res).max() <= 0.01 * tol:
             break
-        J = distort_jacobian(x, camera.dist)
-        det = J[:, 0, 0] * J[:, 1, 1] - J[:, 0, 1] * J[:, 1, 0]
+        a, b, c = distort5_jacobian(x[0], x[1], dist, r2, L)
         with np.errstate(divide="ignore", invalid="ignore"):
-            x = x - np.stack([J[:, 1, 1] * res[:, 0] - J[:, 0, 1] * res[:, 1],
-                              J[:, 0, 0] * res[:, 1] - J[:, 1, 0] * res[:, 0]], 1) / det[:, None]
-    res = distort_normalized(x, camera.dist) - xd
-    out = camera.to_pixels(x)
-    bad = ~(np.abs(res).max(axis=1) <= tol)
+            x = x - np.stack([c * res[0] - b * res[1], a * res[1] - b * res[0]]) / (a * c - b * b)
+    out = camera.to_pixels(x.T)
+    bad = ~(np.abs(res).max(axis=0) <= tol)
     if bad.any():
         slow = camera.undistort_points(points[bad])
         out[bad] = np.where(np.isfinite(slow), slow, points[bad])
@@ -143,7 +142,7 @@ def _projection_matrices(problem, planar, imgs, camera, Rs, tvecs):
     undistortion and the homographies' refinement started from the calibrated model (its
     projections, K [r1 r2 t]); with their reprojection rms on those points (V,) and their
     deviation from K [R_i t_i] (V,)."""
-    Xc = Rs[:, :, :2] @ problem.padded.X.transpose(0, 2, 1) + tvecs[:, :, None]
+    Xc = Rs[:, :, :2] @ problem.padded.X + tvecs[:, :, None]
     model = problem.padded.unpad(Xc[:, :2] / Xc[:, 2:3])                  # (n, 2) normalised
     und = np.split(_undistort_near(camera, np.concatenate(imgs), model),
                    np.cumsum(problem.counts)[:-1])

@@ -72,19 +72,18 @@ def _normalisers(pts, mask):
 
 
 def _reproject(m, x, d, mask):
-    """Residuals (V, n, 2) of normalised homographies m (V, 9) and their Jacobian
-    (V, n, 2, 9) (zero on padding)."""
-    M = m.reshape(-1, 3, 3)
-    q = x @ M.transpose(0, 2, 1)
-    w = q[..., 2:3]
-    r = np.where(mask[..., None], q[..., :2] / w - d, 0.0)
-    J = np.zeros(r.shape + (9,))
-    xw = x / w * mask[..., None]
+    """Residuals of normalised homographies m (V, 9) and their Jacobian, augmented:
+    (V, n, 2, 10), the last column the residuals (zero on padding)."""
+    q = x @ m.reshape(-1, 3, 3).transpose(0, 2, 1)
+    iw = mask / q[..., 2]
+    xw = x * iw[..., None]
+    J = np.zeros(x.shape[:2] + (2, 10))
     J[:, :, 0, 0:3] = xw
     J[:, :, 1, 3:6] = xw
-    J[:, :, 0, 6:9] = -(q[..., 0:1] / w) * xw
-    J[:, :, 1, 6:9] = -(q[..., 1:2] / w) * xw
-    return r, J
+    J[:, :, 0, 6:9] = -(q[..., 0] * iw)[..., None] * xw
+    J[:, :, 1, 6:9] = -(q[..., 1] * iw)[..., None] * xw
+    J[..., 9] = q[..., :2] * iw[..., None] - d
+    return J
 
 
 def find_homographies(srcs, dsts, refine=True, max_iter=100, start=None):
@@ -144,30 +143,34 @@ def _lm_homographies(m, keep, x, d, mask, max_iter):
     """Levenberg-Marquardt of normalised homographies m (V, 9), the entries where ``keep`` is
     0 held; each view stops when a step it took was below 1e-9 relative (Gauss-Newton near
     the optimum: what is left is its square, rounding level) or no step decreases its
-    cost."""
-    lam = np.full(len(m), 1e-6)
-    r, J = _reproject(m, x, d, mask)
-    cost = np.sum(r * r, axis=(1, 2))
-    active = np.arange(len(m))
+    cost. The normal equations of every view from one product [J r]^T [J r]."""
+    n_views = len(m)
+    lam = np.full(n_views, 1e-6)
+    hold = (keep[:, :, None] * keep[:, None, :])                    # held row and column
+    A = _normal(_reproject(m, x, d, mask), n_views)
+    active = np.ones(n_views, dtype=bool)
     for _ in range(max_iter):
-        if active.size == 0:
+        if not active.any():
             break
-        a = active
-        Jf = (J[a] * keep[a, None, None, :]).reshape(a.size, -1, 9)
-        H = Jf.transpose(0, 2, 1) @ Jf
-        g = (Jf.transpose(0, 2, 1) @ r[a].reshape(a.size, -1, 1))[..., 0]
-        damp = np.einsum("vii->vi", H) * lam[a, None] + (1 - keep[a])
+        H, g, cost = A[:, :9, :9] * hold, A[:, :9, 9] * keep, A[:, 9, 9]
+        damp = np.einsum("vii->vi", H) * lam[:, None] + (1 - keep)
         step = -np.linalg.solve(H + damp[..., None] * np.eye(9), g[..., None])[..., 0]
-        trial = m[a] + step
-        r_t, J_t = _reproject(trial, x[a], d[a], mask[a])
-        cost_t = np.sum(r_t * r_t, axis=(1, 2))
+        step *= active[:, None]
+        trial = m + step
+        A_t = _normal(_reproject(trial, x, d, mask), n_views)
         # a predicted decrease below rounding: the step is taken and the view is done
         pred = -np.sum(g * step, axis=1) + np.sum(damp * step * step, axis=1)
-        tiny = pred <= 1e-13 * cost[a]
-        good = (cost_t <= cost[a]) | tiny
-        ag = a[good]
-        m[ag], r[ag], J[ag], cost[ag] = trial[good], r_t[good], J_t[good], cost_t[good]
-        lam[a] = np.where(good, np.maximum(lam[a] / 10, 1e-15), lam[a] * 10)
+        tiny = pred <= 1e-13 * cost
+        good = active & ((A_t[:, 9, 9] <= cost) | tiny)
+        m = np.where(good[:, None], trial, m)
+        A = np.where(good[:, None, None], A_t, A)
+        lam = np.where(good, np.maximum(lam / 10, 1e-15), lam * 10)
         small = tiny | good & (np.abs(step).max(axis=1) <= 1e-9 * np.abs(trial).max(axis=1))
-        active = a[~small & (lam[a] <= 1e4)]
+        active &= ~small & (lam <= 1e4)
     return m
+
+
+def _normal(J, n_views):
+    """[J r]^T [J r] per view: (V, 10, 10) of an augmented (V, n, 2, 10) Jacobian."""
+    Jf = J.reshape(n_views, -1, 10)
+    return Jf.transpose(0, 2, 1) @ Jf

@@ -82,7 +82,8 @@ def _scaled_gradient(grad, diag, cost):
         max(np.sqrt(cost), 1e-300)
 
 
-def levenberg_marquardt(normal, x0, ng, max_iter=200, gtol=1e-12, ftol=1e-18, xtol=1e-15):
+def levenberg_marquardt(normal, x0, ng, max_iter=200, gtol=1e-12, ftol=1e-18, xtol=1e-15,
+                        noise=1e-13):
     """Minimise |r(x)|^2 with x = (global (ng,), poses (V, 6) flattened).
 
     Parameters
@@ -95,6 +96,10 @@ def levenberg_marquardt(normal, x0, ng, max_iter=200, gtol=1e-12, ftol=1e-18, xt
         (:func:`_scaled_gradient`); ftol : or, after one last step, when the step would
         decrease the cost by less than ftol relative (predicted); xtol : or when a rejected
         step is below xtol (|x| + xtol)
+    noise : the relative rounding of the cost (residuals of 0.1 px on coordinates of 1000 px
+        carry about 1e-13 px each, 1e-12 of themselves): a step whose predicted decrease is
+        below it is taken unless the cost rises by more (its change is not measurable, the
+        model's is trusted); rejecting it would only raise the damping at the optimum
 
     Returns
     -------
@@ -113,7 +118,8 @@ def levenberg_marquardt(normal, x0, ng, max_iter=200, gtol=1e-12, ftol=1e-18, xt
         dx = np.concatenate([dg, dv.reshape(-1)])
         # predicted decrease of the cost: -2 J^T r . dx - |J dx|^2 = -g . dx + lam dx D dx
         trial = x + dx
-        if -grad @ dx + lam * np.sum(diag * dx * dx) <= ftol * cost:
+        pred = -grad @ dx + lam * np.sum(diag * dx * dx)
+        if pred <= ftol * cost:
             # a step this small is below what the cost can show (rounding) and well inside
             # the region where the quadratic model holds: take it and stop
             if np.all(np.isfinite(trial)):
@@ -124,7 +130,8 @@ def levenberg_marquardt(normal, x0, ng, max_iter=200, gtol=1e-12, ftol=1e-18, xt
         # the Jacobian with the residuals: a step is accepted far more often than not
         eq_t = normal(trial) if np.all(np.isfinite(dx)) else None
         nfev += 1
-        if eq_t is not None and eq_t[1] <= cost:
+        if eq_t is not None and (eq_t[1] <= cost or pred <= noise * cost and
+                                 eq_t[1] <= (1.0 + noise) * cost):
             x, eq = trial, eq_t
             niter += 1
             lam = max(lam / 10.0, 1e-15)

@@ -19,35 +19,30 @@ def _skew3(v):
     return out
 
 
+def rotations(rvecs, jacobian=False):
+    """Rotation matrices of (V, 3) rotation vectors, R = I + sin t/t [v]_x +
+    (1 - cos t)/t^2 [v]_x^2, t = |v|, and with ``jacobian`` their left Jacobians
+    J_l = I + (1 - cos t)/t^2 [v]_x + (t - sin t)/t^3 [v]_x^2, R(v + e) = exp([J_l e]_x) R(v)
+    + O(e^2); series in t below 1e-5. Returns R (V, 3, 3) or (R, J_l)."""
+    v = np.asarray(rvecs, dtype=np.float64)
+    t = np.sqrt(np.einsum("vi,vi->v", v, v))
+    small = t < 1e-5
+    ts = np.where(small, 1.0, t)
+    sin, cos, t2 = np.sin(ts), np.cos(ts), t * t
+    b = np.where(small, 0.5 - t2 / 24.0, (1.0 - cos) / ts ** 2)
+    vx = _skew3(v)
+    vx2 = vx @ vx
+    R = np.eye(3) + np.where(small, 1.0 - t2 / 6.0, sin / ts)[:, None, None] * vx + \
+        b[:, None, None] * vx2
+    if not jacobian:
+        return R
+    c = np.where(small, 1.0 / 6.0 - t2 / 120.0, (ts - sin) / ts ** 3)
+    return R, np.eye(3) + b[:, None, None] * vx + c[:, None, None] * vx2
+
+
 def rodrigues_many(rvecs):
-    """Rotation matrices of (V, 3) rotation vectors: (V, 3, 3), R = I + sin t [k]_x +
-    (1 - cos t) [k]_x^2 (series in t below 1e-5)."""
-    v = np.asarray(rvecs, dtype=np.float64)
-    t = np.linalg.norm(v, axis=1)
-    small = t < 1e-5
-    ts = np.where(small, 1.0, t)
-    a = np.where(small, 1.0 - t * t / 6.0, np.sin(ts) / ts)
-    b = np.where(small, 0.5 - t * t / 24.0, (1.0 - np.cos(ts)) / ts ** 2)
-    vx = _skew3(v)
-    return np.eye(3) + a[:, None, None] * vx + b[:, None, None] * (vx @ vx)
-
-
-def left_jacobians(rvecs):
-    """:func:`left_jacobian` of (V, 3) rotation vectors: (V, 3, 3)."""
-    v = np.asarray(rvecs, dtype=np.float64)
-    t = np.linalg.norm(v, axis=1)
-    small = t < 1e-5
-    ts = np.where(small, 1.0, t)
-    a = np.where(small, 0.5 - t * t / 24.0, (1 - np.cos(ts)) / ts ** 2)
-    b = np.where(small, 1.0 / 6.0 - t * t / 120.0, (ts - np.sin(ts)) / ts ** 3)
-    vx = _skew3(v)
-    return np.eye(3) + a[:, None, None] * vx + b[:, None, None] * (vx @ vx)
-
-
-def left_jacobian(rvec):
-    """Left Jacobian of SO(3) at rotation vector v: R(v + e) = exp([J_l e]_x) R(v) + O(e^2);
-    J_l = I + (1 - cos t)/t^2 [v]_x + (t - sin t)/t^3 [v]_x^2, t = |v|."""
-    return left_jacobians(np.asarray(rvec, dtype=np.float64)[None])[0]
+    """Rotation matrices (V, 3, 3) of (V, 3) rotation vectors (:func:`rotations`)."""
+    return rotations(rvecs)
 
 
 class PaddedViews:
@@ -66,8 +61,8 @@ class PaddedViews:
         self.ragged = not bool(self.mask.all())
         # padding repeats the view's first point: finite, and weighted 0
         take = np.where(self.mask, np.arange(n)[None, :], 0)
-        self.X = np.stack([np.asarray(p, dtype=np.float64)[t]
-                           for p, t in zip(object_points, take)])           # (V, N, 2)
+        self.X = np.stack([np.asarray(p, dtype=np.float64)[t].T
+                           for p, t in zip(object_points, take)])           # (V, 2, N)
         m = np.stack([np.asarray(p, dtype=np.float64)[t]
                       for p, t in zip(image_points, take)])
         self.m = m.transpose(0, 2, 1).copy()                                # (V, 2, N)
@@ -79,10 +74,26 @@ class PaddedViews:
         return moved[self.mask]
 
 
-def _rotation_columns(a, RX, Jl):
-    """d (u or v) / d r = -(d (u or v) / d X_c) [R X]_x J_l(r): a (V, 3, N) the derivative by
-    X_c of one pixel coordinate, RX (V, 3, N); returns (V, 3, N). a^T [p]_x = (p x a)^T."""
-    return Jl.transpose(0, 2, 1) @ np.cross(RX, a, axis=1)
+def distort5(x, y, dist):
+    """OpenCV's distortion with (k1, k2, p1, p2, k3) of normalised points x, y (arrays of one
+    shape): (x_d, y_d, (r^2, L, 2 x y, r^2 + 2 x^2, r^2 + 2 y^2)) (module docstring)."""
+    k1, k2, p1, p2, k3 = dist
+    xy2 = 2.0 * x * y
+    xx, yy = x * x, y * y
+    r2 = xx + yy
+    L = 1.0 + r2 * (k1 + r2 * (k2 + r2 * k3))
+    tx, ty = r2 + 2.0 * xx, r2 + 2.0 * yy
+    return x * L + p1 * xy2 + p2 * tx, y * L + p1 * ty + p2 * xy2, (r2, L, xy2, tx, ty)
+
+
+def distort5_jacobian(x, y, dist, r2, L):
+    """d (x_d, y_d) / d (x, y) of :func:`distort5` given its r^2 and L: the entries
+    (d x_d/d x, d x_d/d y = d y_d/d x, d y_d/d y)."""
+    k1, k2, p1, p2, k3 = dist
+    dL = 2.0 * (k1 + r2 * (2.0 * k2 + 3.0 * k3 * r2))                  # 2 dL / d r^2
+    j01 = x * y * dL + 2.0 * (p1 * x + p2 * y)
+    return (L + x * x * dL + 2.0 * p1 * y + 6.0 * p2 * x, j01,
+            L + y * y * dL + 6.0 * p1 * y + 2.0 * p2 * x)
 
 
 def evaluate(views, intr, dist, rvecs, tvecs, M, dist_free, jacobian=True):
@@ -103,26 +114,22 @@ def evaluate(views, intr, dist, rvecs, tvecs, M, dist_free, jacobian=True):
     free distortion coefficients, the view's rotation vector and translation, then r.
     """
     fx, fy, cx, cy, s = intr
-    k1, k2, p1, p2, k3 = dist
-    R = rodrigues_many(rvecs)
-    RX = R[:, :, :2] @ views.X.transpose(0, 2, 1)                          # (V, 3, N)
+    R, Jl = rotations(rvecs, jacobian=True) if jacobian else (rotations(rvecs), None)
+    RX = R[:, :, :2] @ views.X                                              # (V, 3, N)
     Xc = RX + tvecs[:, :, None]
     iz = 1.0 / Xc[:, 2]
     x, y = Xc[:, 0] * iz, Xc[:, 1] * iz
-    xx, yy, xy2 = x * x, y * y, 2.0 * x * y
-    r2 = xx + yy
-    L = 1.0 + r2 * (k1 + r2 * (k2 + r2 * k3))
-    tx, ty = r2 + 2.0 * xx, r2 + 2.0 * yy
-    xd = x * L + p1 * xy2 + p2 * tx
-    yd = y * L + p1 * ty + p2 * xy2
+    xd, yd, (r2, L, xy2, tx, ty) = distort5(x, y, dist)
     nq, nd = M.shape[1], len(dist_free)
     ng = nq + nd
     J = np.empty((views.shape[0], ng + 7, 2, views.shape[1]))
-    J[:, -1, 0] = fx * xd + s * yd + cx - views.m[:, 0]
-    J[:, -1, 1] = fy * yd + cy - views.m[:, 1]
+    r = J[:, -1]
+    np.subtract(fx * xd + s * yd + cx, views.m[:, 0], out=r[:, 0])
+    np.subtract(fy * yd + cy, views.m[:, 1], out=r[:, 1])
+    if views.ragged:
+        r *= views.mask[:, None, :]
     if not jacobian:
-        r = J[:, -1]
-        return r * views.mask[:, None, :] if views.ragged else r
+        return r
     # intrinsics: d u / d (fx, cx, skew) = (x_d, 1, y_d), d v / d (fy, cy) = (y_d, 1), via M
     for c in range(nq):
         mf, mfy, mcx, mcy, ms = M[:, c]
@@ -130,26 +137,35 @@ def evaluate(views, intr, dist, rvecs, tvecs, M, dist_free, jacobian=True):
         J[:, c, 1] = mfy * yd + mcy
     # distortion: [[fx, s], [0, fy]] d (x_d, y_d) / d k (seed eqs. 5-6)
     ax, ay = fx * x + s * y, fy * y
-    per = {0: (ax * r2, ay * r2), 1: (ax * r2 * r2, ay * r2 * r2),
-           2: (fx * xy2 + s * ty, fy * ty), 3: (fx * tx + s * xy2, fy * xy2),
-           4: (ax * r2 ** 3, ay * r2 ** 3)}
     for c, k in enumerate(dist_free):
-        J[:, nq + c, 0], J[:, nq + c, 1] = per[int(k)]
+        if k in (0, 1, 4):                                  # k1, k2, k3: r^2, r^4, r^6
+            w = r2 if k == 0 else r2 * r2 if k == 1 else r2 * r2 * r2
+            np.multiply(ax, w, out=J[:, nq + c, 0])
+            np.multiply(ay, w, out=J[:, nq + c, 1])
+        elif k == 2:
+            J[:, nq + c, 0] = fx * xy2 + s * ty
+            np.multiply(fy, ty, out=J[:, nq + c, 1])
+        else:
+            J[:, nq + c, 0] = fx * tx + s * xy2
+            np.multiply(fy, xy2, out=J[:, nq + c, 1])
     # pose: d (u, v) / d X_c = [[fx, s], [0, fy]] (d x_d / d x) [[1/Z, 0, -x/Z], [0, 1/Z, -y/Z]]
-    dL = 2.0 * (k1 + r2 * (2.0 * k2 + 3.0 * k3 * r2))
-    j00 = L + xx * dL + 2.0 * p1 * y + 6.0 * p2 * x
-    j01 = 0.5 * xy2 * dL + 2.0 * p1 * x + 2.0 * p2 * y                 # = d y_d / d x
-    j11 = L + yy * dL + 6.0 * p1 * y + 2.0 * p2 * x
-    Jl = left_jacobians(rvecs)
-    for row, (d0, d1) in enumerate((((fx * j00 + s * j01), (fx * j01 + s * j11)),
-                                    (fy * j01, fy * j11))):
-        t = J[:, ng + 3:ng + 6, row]
-        t[:, 0] = d0 * iz
-        t[:, 1] = d1 * iz
-        t[:, 2] = -(t[:, 0] * x + t[:, 1] * y)
-        J[:, ng:ng + 3, row] = _rotation_columns(t, RX, Jl)
+    j00, j01, j11 = distort5_jacobian(x, y, dist, r2, L)
+    a = J[:, ng + 3:ng + 6]                                             # d / d t = d / d X_c
+    np.multiply(fx * j00 + s * j01, iz, out=a[:, 0, 0])
+    np.multiply(fx * j01 + s * j11, iz, out=a[:, 1, 0])
+    np.multiply(fy * iz, j01, out=a[:, 0, 1])
+    np.multiply(fy * iz, j11, out=a[:, 1, 1])
+    a[:, 2] = -(a[:, 0] * x[:, None] + a[:, 1] * y[:, None])
+    # rotation: d / d r = -(d / d X_c) [R X]_x J_l(r) = J_l^T (R X x d / d X_c) per row
+    p = RX[:, :, None, :]
+    c = J[:, ng:ng + 3]
+    c[:, 0] = p[:, 1] * a[:, 2] - p[:, 2] * a[:, 1]
+    c[:, 1] = p[:, 2] * a[:, 0] - p[:, 0] * a[:, 2]
+    c[:, 2] = p[:, 0] * a[:, 1] - p[:, 1] * a[:, 0]
+    n_views, n = views.shape
+    c[:] = (Jl.transpose(0, 2, 1) @ c.reshape(n_views, 3, 2 * n)).reshape(n_views, 3, 2, n)
     if views.ragged:
-        J *= views.mask[:, None, None, :]
+        J[:, :-1] *= views.mask[:, None, None, :]
     return J
 
 
