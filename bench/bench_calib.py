@@ -5,7 +5,7 @@ left*.jpg, 9x6) and on synthetic views; the camera map build (Undistorter with a
 kernels/camera_map.cl, queue.finish() inside) vs cv2.initUndistortRectifyMap (float32 maps);
 per-frame undistortion vs cv2.remap with the same map. Results are checked before they count.
 
-Usage: python bench/bench_calib.py [--repeats N] [--threads T]
+Usage: python bench/bench_calib.py [--repeats N] [--threads T] [--rounds R] [--calib-only]
 """
 import argparse
 import os
@@ -20,21 +20,10 @@ DATA = Path(__file__).resolve().parents[1].parent / "shared" / "data"
 SIZES = {"vga": (640, 480), "1080p": (1920, 1080)}
 
 
-def main():
-    ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
-    ap.add_argument("--repeats", type=int, default=15)
-    ap.add_argument("--threads", type=int, default=os.cpu_count())
-    args = ap.parse_args()
-
-    import cv2
-    import gpudist
+def _calibration_cases():
+    """{name: (object points, image points, image size)}: OpenCV's left*.jpg (9x6, corners as
+    calibrate_images finds them) and synthetic views (20 and 200, 0.3 px noise)."""
     from gpudist.calib import detect_boards
-
-    cv2.setNumThreads(args.threads)
-    results = {"threads": args.threads, "cases": {}}
-    crit = (cv2.TERM_CRITERIA_COUNT | cv2.TERM_CRITERIA_EPS, 100, 1e-12)
-
-    # -- calibration -------------------------------------------------------------------------
     sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tests"))
     from calib_synth import SIZE, dataset
     cases = {}
@@ -47,28 +36,69 @@ def main():
         _, board, _, images = dataset(seed=7, n_views=n, noise=0.3)
         cases[f"synthetic_{n}x70"] = (np.column_stack([board, np.zeros(len(board))]), images,
                                       SIZE)
-    for name, (obj, corners, size) in cases.items():
+    return cases
+
+
+def bench_calibrate(rounds):
+    """calibrate() against cv2.calibrateCamera on the same points, with OpenCV's default stop
+    (30 iterations or a relative step of DBL_EPSILON) and a tight one (100, 1e-12): same rms
+    checked first; then ``rounds`` rounds of interleaved runs (warm-up, medians), one ratio
+    per round, reported as a range (the machine may be shared)."""
+    import cv2
+    import gpudist
+    tight = (cv2.TERM_CRITERIA_COUNT | cv2.TERM_CRITERIA_EPS, 100, 1e-12)
+    out = {}
+    for name, (obj, corners, size) in _calibration_cases().items():
         objs = ([o.astype(np.float32) for o in obj] if isinstance(obj, list) else
                 [obj.astype(np.float32)] * len(corners))
         imgs = [c.astype(np.float32) for c in corners]
         ours = gpudist.calibrate(obj, corners, size)
-        theirs = cv2.calibrateCamera(objs, imgs, size, None, None, criteria=crit)
-        assert abs(ours.rms - theirs[0]) < 1e-5 * theirs[0], (ours.rms, theirs[0])
-        assert np.allclose(ours.K, theirs[1], rtol=1e-4)
-        times = interleaved({
-            "gpudist.calibrate": lambda: gpudist.calibrate(obj, corners, size),
-            "cv2.calibrateCamera": lambda: cv2.calibrateCamera(objs, imgs, size, None, None,
-                                                               criteria=crit)},
-            repeats=max(3, args.repeats // 3), warmup=1)
-        med = medians(times)
-        report(f"calibrate {name} (rms {ours.rms:.4f} px, OpenCV {theirs[0]:.4f})", med,
-               "cv2.calibrateCamera")
-        results["cases"][f"calibrate_{name}"] = {"median_ms": med, "rms": ours.rms,
-                                                 "rms_opencv": theirs[0]}
+        for crit in (None, tight):
+            theirs = cv2.calibrateCamera(objs, imgs, size, None, None, criteria=crit) \
+                if crit else cv2.calibrateCamera(objs, imgs, size, None, None)
+            assert abs(ours.rms - theirs[0]) < 1e-5 * theirs[0], (ours.rms, theirs[0])
+            assert np.allclose(ours.K, theirs[1], rtol=1e-4)
+        work = {"gpudist.calibrate": lambda: gpudist.calibrate(obj, corners, size),
+                "cv2.calibrateCamera (default stop)":
+                    lambda: cv2.calibrateCamera(objs, imgs, size, None, None),
+                "cv2.calibrateCamera (100, 1e-12)":
+                    lambda: cv2.calibrateCamera(objs, imgs, size, None, None, criteria=tight)}
+        reps = 7 if len(corners) < 100 else 3
+        per_round = [medians(interleaved(work, repeats=reps, warmup=1)) for _ in range(rounds)]
+        ratios = {k: [r["gpudist.calibrate"] / r[k] for r in per_round]
+                  for k in work if k != "gpudist.calibrate"}
+        med = {k: float(np.median([r[k] for r in per_round])) for k in work}
+        report(f"calibrate {name} (rms {ours.rms:.6f} px, OpenCV {theirs[0]:.6f})", med,
+               "cv2.calibrateCamera (default stop)")
+        for k, v in ratios.items():
+            print(f"  ratio to {k}: {min(v):.2f}-{max(v):.2f} over {rounds} rounds")
+        out[f"calibrate_{name}"] = {"median_ms": med, "ratio_range": {
+            k: [min(v), max(v)] for k, v in ratios.items()}, "rms": ours.rms,
+            "rms_opencv": theirs[0]}
+    return out
+
+
+def main():
+    ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    ap.add_argument("--repeats", type=int, default=15)
+    ap.add_argument("--threads", type=int, default=os.cpu_count())
+    ap.add_argument("--rounds", type=int, default=5,
+                    help="calibration: rounds of interleaved runs, each giving one ratio")
+    ap.add_argument("--calib-only", action="store_true", help="skip the map and frame cases")
+    args = ap.parse_args()
+
+    import cv2
+    import gpudist
+
+    cv2.setNumThreads(args.threads)
+    results = {"threads": args.threads, "cases": {}, "env": environment()}
+
+    # -- calibration -------------------------------------------------------------------------
+    results["cases"].update(bench_calibrate(args.rounds))
 
     # -- the camera map and per-frame undistortion --------------------------------------------
     rng = np.random.default_rng(0)
-    for sname, (w, h) in SIZES.items():
+    for sname, (w, h) in ({} if args.calib_only else SIZES).items():
         s = w / 640
         K = np.array([[531.9 * s, 0, 342.0 * s], [0, 531.9 * s, 233.1 * s], [0, 0, 1]])
         dist = np.array([-0.3116, 0.168, 0.00092, 0.00043, -0.0328])

@@ -238,3 +238,16 @@ def test_sparse_solver_path_agrees_with_dense(monkeypatch):
     np.testing.assert_allclose(sparse.dist, dense.dist, atol=1e-7)
     exact = calibrate(board, dataset(seed=7)[3], SIZE)
     assert _rel(exact.K, K_TRUE, 1.0) < 1e-6 and _rel(exact.dist, DIST_TRUE, 1e-2) < 1e-6
+
+
+def test_pose_uncertainties_are_the_dense_covariance_diagonal():
+    """The poses' standard deviations come from the Schur blocks alone; the dense covariance,
+    assembled on first use, holds the same numbers on its diagonal."""
+    _, board, _, images = dataset(seed=3, n_views=6, noise=0.3)
+    res = calibrate(board, images, SIZE)
+    cov = res.covariance
+    ng = cov.shape[0] - 6 * len(images)
+    np.testing.assert_allclose(res.std_extrinsics.reshape(-1), np.sqrt(np.diag(cov)[ng:]),
+                               rtol=1e-9)
+    assert res.covariance is cov
+    assert res.std["fx"] == pytest.approx(np.sqrt(cov[0, 0]), rel=1e-9)

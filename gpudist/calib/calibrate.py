@@ -48,11 +48,15 @@ def _view_arrays(points, name, width, names, n_views=None):
             arr = arr[:, 0]
         if arr.ndim != 2 or arr.shape[1] not in ((2, 3) if width == 3 else (2,)):
             raise ValueError(f"{name}: {label}: expected shape (N, {width}), got {arr.shape}")
+        out.append(arr)
+    if out and len({a.shape[1] for a in out}) == 1 and np.isfinite(np.concatenate(out)).all():
+        return out
+    for i, arr in enumerate(out):                          # name the first bad view
         bad = np.nonzero(~np.isfinite(arr).all(axis=1))[0]
         if bad.size:
+            label = names[i] if names is not None and i < len(names) else f"view {i}"
             raise ValueError(f"{name}: {label}: expected finite points, got non-finite point(s) "
                              f"at index {', '.join(map(str, bad[:5]))}")
-        out.append(arr)
     return out
 
 
@@ -121,20 +125,21 @@ def _undistort_near(camera, points, start=None, iterations=8):
     return out
 
 
-def _uncertainties(problem, cov):
+def _uncertainties(problem, cov, pose_var):
     """Standard deviations {name: std} of the intrinsics and distortion, (V, 6) of the poses,
-    and the (10, 10) covariance of (fx, fy, cx, cy, skew, k1 .. k3)."""
+    and the (10, 10) covariance of (fx, fy, cx, cy, skew, k1 .. k3), from the covariance of
+    the free global parameters (ng, ng) and the variances of the poses (V, 6)."""
     nq, ng = len(problem.q0), problem.ng
     cov_intr = problem.M @ cov[:nq, :nq] @ problem.M.T
     std = dict(zip(INTRINSIC_NAMES, np.sqrt(np.maximum(np.diag(cov_intr), 0.0))))
     std_dist = np.zeros(5)
     std_dist[problem.dist_free] = np.sqrt(np.maximum(np.diag(cov)[nq:ng], 0.0))
     std.update(zip(("k1", "k2", "p1", "p2", "k3"), std_dist))
-    std_ext = np.sqrt(np.maximum(np.diag(cov)[ng:], 0.0)).reshape(problem.n_views, 6)
+    std_ext = np.sqrt(np.maximum(pose_var, 0.0))
     T = np.zeros((10, ng))                              # free global parameters -> named
     T[:5, :nq] = problem.M
     T[5 + problem.dist_free, nq + np.arange(len(problem.dist_free))] = 1.0
-    return std, std_ext, T @ cov[:ng, :ng] @ T.T
+    return std, std_ext, T @ cov @ T.T
 
 
 def _projection_matrices(problem, planar, imgs, camera, Rs, tvecs):
@@ -251,8 +256,9 @@ def calibrate(object_points, image_points, image_size, distortion="k1k2p1p2k3", 
     check_solution(K, rms, image_size)
     splits = np.cumsum(problem.counts)[:-1]
     per_view = np.sqrt(np.add.reduceat(sq, problem.starts) / problem.counts)
-    cov = problem.covariance(sol.x, sol.normal)
-    std, std_ext, cov_named = _uncertainties(problem, cov)
+    sigma2, inv = problem.covariance_blocks(sol.x, sol.normal)
+    std, std_ext, cov_named = _uncertainties(
+        problem, sigma2 * inv.Sinv, sigma2 * np.einsum("vii->vi", inv.pose_blocks()))
     camera = CameraModel(K, dist, image_size)
     Rs = rodrigues_many(rvecs)
     Ps, p_rms, p_dev = _projection_matrices(problem, planar, imgs, camera, Rs, tvecs)
@@ -262,7 +268,8 @@ def calibrate(object_points, image_points, image_size, distortion="k1k2p1p2k3", 
         std=std, std_extrinsics=std_ext, names=list(names), distortion=distortion,
         fixed={"skew": bool(fix_skew), "principal_point": bool(fix_principal_point),
                "aspect_ratio": bool(fix_aspect_ratio)},
-        n_points=int(len(res)), iterations=int(sol.nfev), initial_K=K0, covariance=cov,
+        n_points=int(len(res)), iterations=int(sol.nfev), initial_K=K0,
+        covariance_fn=lambda: sigma2 * inv.dense(),
         homographies=np.array(Hs), image_points=imgs, residuals=np.split(res, splits),
         covariance_named=cov_named)
 

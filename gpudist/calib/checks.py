@@ -26,16 +26,18 @@ def check_views(image_points, image_size, names, min_views=MIN_DISTINCT_VIEWS):
         for name, pts in zip(names, image_points):
             points_in_frame(pts, image_size, f"image_points: {name}")
     tol = 1e-6 * max(w, h)
-    means = np.array([p.mean(axis=0) for p in image_points])
+    counts = np.array([len(p) for p in image_points])
+    means = np.add.reduceat(np.concatenate(image_points), np.r_[0, np.cumsum(counts)[:-1]]) / \
+        counts[:, None]
     close = np.abs(means[:, None, :] - means[None, :, :]).max(axis=2) <= tol    # (V, V)
-    np.fill_diagonal(close, False)
-    distinct = []
-    for i, pts in enumerate(image_points):
-        if not any(_same_view(pts, image_points[j], tol) for j in distinct if close[i, j]):
-            distinct.append(i)
-    if len(distinct) < min_views:
+    close &= np.tri(len(counts), k=-1, dtype=bool)                  # earlier views only
+    distinct = np.ones(len(counts), dtype=bool)
+    for i, j in zip(*np.nonzero(close)):                            # rare: near-repeats
+        if distinct[j] and _same_view(image_points[i], image_points[j], tol):
+            distinct[i] = False
+    if distinct.sum() < min_views:
         raise ValueError(f"image_points: expected at least {min_views} distinct views, got "
-                         f"{len(distinct)} among {len(names)} (views repeated: they add no "
+                         f"{int(distinct.sum())} among {len(names)} (views repeated: they add no "
                          "constraint)")
 
 

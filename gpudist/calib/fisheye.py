@@ -173,5 +173,6 @@ def calibrate_fisheye(planar, imgs, image_size, names, fix_skew=True,
         std_extrinsics=sd[pb.ni:].reshape(-1, 6), names=list(names), distortion="fisheye",
         fixed={"skew": bool(fix_skew), "principal_point": bool(fix_principal_point),
                "aspect_ratio": bool(fix_aspect_ratio)},
-        n_points=int(len(res)), iterations=int(sol.nfev), initial_K=K0, covariance=cov,
+        n_points=int(len(res)), iterations=int(sol.nfev), initial_K=K0,
+        covariance_fn=lambda: cov,
         homographies=np.array(Hs))

@@ -72,17 +72,20 @@ def _normalisers(pts, mask):
 
 
 def _reproject(m, x, d, mask):
-    """Residuals of normalised homographies m (V, 9) and their Jacobian, augmented:
-    (V, n, 2, 10), the last column the residuals (zero on padding)."""
-    q = x @ m.reshape(-1, 3, 3).transpose(0, 2, 1)
-    iw = mask / q[..., 2]
-    xw = x * iw[..., None]
-    J = np.zeros(x.shape[:2] + (2, 10))
-    J[:, :, 0, 0:3] = xw
-    J[:, :, 1, 3:6] = xw
-    J[:, :, 0, 6:9] = -(q[..., 0] * iw)[..., None] * xw
-    J[:, :, 1, 6:9] = -(q[..., 1] * iw)[..., None] * xw
-    J[..., 9] = q[..., :2] * iw[..., None] - d
+    """Residuals of normalised homographies m (V, 9) at points x (V, 3, n) observed at d
+    (V, 2, n) and their Jacobian, augmented: (V, 10, 2, n), the columns (m, then the
+    residual) first, zero on padding."""
+    q = m.reshape(-1, 3, 3) @ x
+    iw = mask / q[:, 2]
+    xw = x * iw[:, None]
+    J = np.empty((len(m), 10, 2, x.shape[2]))
+    J[:, 0:3, 0] = xw
+    J[:, 3:6, 0] = 0.0
+    J[:, 0:3, 1] = 0.0
+    J[:, 3:6, 1] = xw
+    J[:, 6:9, 0] = -(q[:, 0] * iw)[:, None] * xw
+    J[:, 6:9, 1] = -(q[:, 1] * iw)[:, None] * xw
+    J[:, 9] = q[:, :2] * iw[:, None] - d
     return J
 
 
@@ -147,6 +150,7 @@ def _lm_homographies(m, keep, x, d, mask, max_iter):
     n_views = len(m)
     lam = np.full(n_views, 1e-6)
     hold = (keep[:, :, None] * keep[:, None, :])                    # held row and column
+    x, d = x.transpose(0, 2, 1).copy(), d.transpose(0, 2, 1).copy()    # (V, 3 or 2, n)
     A = _normal(_reproject(m, x, d, mask), n_views)
     active = np.ones(n_views, dtype=bool)
     for _ in range(max_iter):
@@ -171,6 +175,6 @@ def _lm_homographies(m, keep, x, d, mask, max_iter):
 
 
 def _normal(J, n_views):
-    """[J r]^T [J r] per view: (V, 10, 10) of an augmented (V, n, 2, 10) Jacobian."""
-    Jf = J.reshape(n_views, -1, 10)
-    return Jf.transpose(0, 2, 1) @ Jf
+    """[J r]^T [J r] per view: (V, 10, 10) of an augmented (V, 10, 2, n) Jacobian."""
+    Jf = J.reshape(n_views, 10, -1)
+    return Jf @ Jf.transpose(0, 2, 1)

@@ -45,29 +45,56 @@ def schur_solve(U, W, Vb, g, e, lam=0.0):
     return dg, dv
 
 
-def schur_inverse(U, W, Vb):
-    """(J^T J)^-1 from its blocks, with the global parameters first then 6 per view:
-    [[S^-1, -S^-1 W V^-1], [., V^-1 + V^-1 W^T S^-1 W V^-1]], S the Schur complement;
-    the small inverses (V_i, S) are taken with their diagonals scaled to 1 (conditioning)."""
+@dataclass(frozen=True)
+class BlockInverse:
+    """(J^T J)^-1 by blocks, global parameters first then 6 per view:
+    [[S^-1, -S^-1 W V^-1], [., V^-1 + V^-1 W^T S^-1 W V^-1]], S the Schur complement.
+
+    Sinv : (ng, ng); WV : (V, ng, 6) the W_i V_i^-1; Vinv : (V, 6, 6)
+    """
+
+    Sinv: np.ndarray
+    WV: np.ndarray
+    Vinv: np.ndarray
+
+    def pose_blocks(self):
+        """The (V, 6, 6) diagonal blocks of the poses, V_i^-1 + (W_i V_i^-1)^T S^-1 W_i V_i^-1."""
+        return self.Vinv + self.WV.transpose(0, 2, 1) @ (self.Sinv @ self.WV)
+
+    def dense(self):
+        """The whole (ng + 6 V, ng + 6 V) matrix."""
+        ng, n_views = self.Sinv.shape[0], self.WV.shape[0]
+        WVf = self.WV.transpose(1, 0, 2).reshape(ng, 6 * n_views)
+        n = ng + 6 * n_views
+        out = np.empty((n, n))
+        out[:ng, :ng] = self.Sinv
+        cross = -self.Sinv @ WVf
+        out[:ng, ng:] = cross
+        out[ng:, :ng] = cross.T
+        out[ng:, ng:] = WVf.T @ -cross
+        idx = ng + 6 * np.arange(n_views)[:, None] + np.arange(6)       # (V, 6)
+        out[idx[:, :, None], idx[:, None, :]] += self.Vinv
+        return out
+
+
+def schur_inverse_blocks(U, W, Vb):
+    """:class:`BlockInverse` of J^T J from its blocks; the small inverses (V_i, S) are taken
+    with their diagonals scaled to 1 (conditioning)."""
     ng, n_views = U.shape[0], W.shape[0]
     dv = np.sqrt(np.maximum(np.einsum("vii->vi", Vb), 1e-300))      # (V, 6)
     Vinv = np.linalg.inv(Vb / dv[:, :, None] / dv[:, None, :]) / dv[:, :, None] / \
         dv[:, None, :]
-    WVf = (W @ Vinv).transpose(1, 0, 2).reshape(ng, 6 * n_views)   # W V^-1, (ng, 6 V)
-    S = U - WVf @ W.transpose(1, 0, 2).reshape(ng, 6 * n_views).T
+    WV = W @ Vinv                                                    # W V^-1, (V, ng, 6)
+    S = U - WV.transpose(1, 0, 2).reshape(ng, -1) @ W.transpose(1, 0, 2).reshape(ng, -1).T
     du = np.sqrt(np.maximum(np.diag(S), 1e-300))
     Sinv = np.linalg.pinv(S / np.outer(du, du), rcond=1e-15, hermitian=True) / \
         np.outer(du, du)
-    n = ng + 6 * n_views
-    out = np.empty((n, n))
-    out[:ng, :ng] = Sinv
-    cross = -Sinv @ WVf
-    out[:ng, ng:] = cross
-    out[ng:, :ng] = cross.T
-    out[ng:, ng:] = WVf.T @ -cross
-    idx = ng + 6 * np.arange(n_views)[:, None] + np.arange(6)       # (V, 6)
-    out[idx[:, :, None], idx[:, None, :]] += Vinv
-    return out
+    return BlockInverse(Sinv, WV, Vinv)
+
+
+def schur_inverse(U, W, Vb):
+    """(J^T J)^-1 from its blocks (:func:`schur_inverse_blocks`), dense."""
+    return schur_inverse_blocks(U, W, Vb).dense()
 
 
 def _gradient_and_diagonal(U, Vb, g, e):

@@ -13,7 +13,7 @@ import numpy as np
 import scipy.sparse as sp
 from scipy.optimize import least_squares
 
-from .lm import levenberg_marquardt, schur_inverse
+from .lm import levenberg_marquardt, schur_inverse_blocks
 from .reprojection import PaddedViews, evaluate, normal_equations
 
 INTRINSIC_NAMES = ("fx", "fy", "cx", "cy", "skew")
@@ -185,6 +185,12 @@ class Problem:
         """Covariance of the free parameters: sigma^2 (J^T J)^-1 with sigma^2 the residual
         variance (sum r^2 / (2 N - n_params)); (n_params, n_params), by blocks
         (:func:`gpudist.calib.lm.schur_inverse`)."""
+        sigma2, inv = self.covariance_blocks(x, normal)
+        return sigma2 * inv.dense()
+
+    def covariance_blocks(self, x, normal=None):
+        """(sigma^2, :class:`gpudist.calib.lm.BlockInverse` of J^T J) at x, from ``normal``
+        (:meth:`normal`'s tuple at x) when given."""
         r, cost, U, W, Vb, _, _ = self.normal(x) if normal is None else normal
         dof = max(2 * int(self.counts.sum()) - x.size, 1)
-        return cost / dof * schur_inverse(U, W, Vb)
+        return cost / dof, schur_inverse_blocks(U, W, Vb)

@@ -32,6 +32,8 @@ class CalibrationResult:
         projected minus observed, pixels
     covariance_named : (10, 10) covariance of (fx, fy, cx, cy, skew, k1, k2, p1, p2, k3)
         (zero rows and columns for those held fixed)
+    covariance : (n_params, n_params) covariance of every free parameter (the global ones,
+        then 6 per view), assembled on first use from ``covariance_fn``
     """
 
     camera: CameraModel
@@ -51,7 +53,7 @@ class CalibrationResult:
     n_points: int
     iterations: int
     initial_K: np.ndarray
-    covariance: np.ndarray
+    covariance_fn: object
     homographies: np.ndarray
     rejected: dict = field(default_factory=dict)
     detectors: dict = field(default_factory=dict)
@@ -59,6 +61,13 @@ class CalibrationResult:
     image_points: list = field(default_factory=list)
     residuals: list = field(default_factory=list)
     covariance_named: np.ndarray = None
+    _covariance: np.ndarray = field(default=None, init=False, repr=False)
+
+    @property
+    def covariance(self):
+        if self._covariance is None:
+            self._covariance = self.covariance_fn()
+        return self._covariance
 
     @property
     def K(self):
