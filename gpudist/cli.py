@@ -390,6 +390,10 @@ def _add_calibrate(sub):
                    help="inner corners per row x per column, e.g. 9x6")
     p.add_argument("--square", type=_positive_arg, default=1.0,
                    help="side of a square (the unit of the translations; default 1)")
+    p.add_argument("--markers", metavar="CI,CJ,...",
+                   help="squares of the board with a marker dot (OpenCV's radon "
+                   "checkerboard), as column,row pairs counted from the board's first square "
+                   "(0, 0), e.g. 5,4,5,5,6,5: views showing part of the board are used too")
     p.add_argument("--distortion", default="k1k2p1p2k3",
                    choices=("k1k2", "k1k2p1p2", "k1k2p1p2k3"))
     p.add_argument("--estimate-skew", action="store_true", help="estimate the skew (Zhang)")
@@ -414,7 +418,7 @@ def _add_calibrate(sub):
 
 
 def _cmd_calibrate(args):
-    from .calib import calibrate_images, parse_board, undistort_images
+    from .calib import calibrate_images, parse_board, parse_markers, undistort_images
     rules = Outputs(args.images, args.overwrite)
     dst = rules.claim(args.dst, "-o")
     pattern = parse_board(args.board)
@@ -426,7 +430,8 @@ def _cmd_calibrate(args):
         from .calib.report import report_files
         for name in report_files(args.images):
             rules.claim(Path(args.report) / name, "--report", folder_made_later=True)
-    res = calibrate_images(args.images, pattern, args.square,
+    markers = None if args.markers is None else parse_markers(args.markers)
+    res = calibrate_images(args.images, pattern, args.square, markers=markers,
                            distortion=args.distortion, fix_skew=not args.estimate_skew,
                            fix_principal_point=args.fix_principal_point,
                            fix_aspect_ratio=args.fix_aspect_ratio)

@@ -19,6 +19,18 @@ def parse_board(text):
     return cols, rows
 
 
+def parse_markers(text):
+    """'5,4,5,5,6,5' -> ((5, 4), (5, 5), (6, 5)): marker squares as column,row pairs."""
+    try:
+        v = [int(t) for t in str(text).replace(" ", "").split(",")]
+    except ValueError:
+        v = []
+    if not v or len(v) % 2:
+        raise ValueError(f"markers: expected column,row pairs of squares such as 5,4,5,5,6,5, "
+                         f"got {text!r}")
+    return tuple(zip(v[0::2], v[1::2]))
+
+
 def _as_paths(paths):
     """``paths`` as a list of Paths; a single path (whose characters would be iterated) is
     refused."""
@@ -28,7 +40,7 @@ def _as_paths(paths):
     return [Path(p) for p in paths]
 
 
-def calibrate_images(paths, pattern, square=1.0, **options):
+def calibrate_images(paths, pattern, square=1.0, markers=None, **options):
     """Detect a (cols, rows) chessboard of ``square`` units in each image and calibrate.
 
     Parameters
@@ -36,11 +48,15 @@ def calibrate_images(paths, pattern, square=1.0, **options):
     paths : sequence of image files (all of one size)
     pattern : (cols, rows) inner corners
     square : side of a square, in the unit wanted for the translations
+    markers : squares (ci, cj) of the board with a marker dot, or None
+        With markers, views showing part of the board are used too
+        (:func:`gpudist.calib.detect_boards`).
     **options : passed to :func:`gpudist.calibrate` (distortion, fix_skew, ...)
 
     Returns
     -------
-    CalibrationResult, with ``rejected`` naming the images left out and why.
+    CalibrationResult, with ``rejected`` naming the images left out and why, and
+    ``partial`` the images that show part of the board (name -> corners used).
 
     Raises
     ------
@@ -50,7 +66,7 @@ def calibrate_images(paths, pattern, square=1.0, **options):
     paths = _as_paths(paths)
     if not paths:
         raise ValueError("images: expected at least 3 image files, got none")
-    det = detect_boards(paths, pattern, names=[str(p) for p in paths])
+    det = detect_boards(paths, pattern, names=[str(p) for p in paths], markers=markers)
     if len(det.names) < MIN_VIEWS:
         why = "; ".join(f"{n}: {r}" for n, r in det.rejected.items())
         raise ValueError(f"expected at least {MIN_VIEWS} images showing the "
@@ -60,6 +76,7 @@ def calibrate_images(paths, pattern, square=1.0, **options):
                     names=det.names, **options)
     res.rejected = dict(det.rejected)
     res.dropped = dict(det.dropped)
+    res.partial = dict(det.partial)
     res.detectors = dict(zip(det.names, det.detectors))
     return res
 

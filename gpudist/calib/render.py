@@ -75,7 +75,11 @@ def _board_coordinates(camera, R, t, size, ss):
     return uv, scale
 
 
-def _checker(uv, scale, pattern, ss, margin):
+#: radius of a marker dot, in squares
+MARKER_RADIUS = 0.25
+
+
+def _checker(uv, scale, pattern, ss, margin, markers=()):
     """Checker value in [-1, 1] per sample (inner corner (i, j) at (u, v) = (i, j), square
     units): sign(sin(pi u)) sign(sin(pi v)) with each factor's edge smoothed by erf over
     about one sample (``scale``: board units per pixel); +1 (white) on the margin around the
@@ -90,6 +94,15 @@ def _checker(uv, scale, pattern, ss, margin):
         d = np.where(a < 0, -a, np.where(a > last, a - last, np.minimum(frac, 1.0 - frac)))
         with np.errstate(invalid="ignore", divide="ignore"):
             out *= np.where(np.floor(a) % 2 == 0, 1.0, -1.0) * erf(d / scale[..., k] * ss)
+    # a dot of the other colour at the centre of square (ci, cj) (the square whose
+    # bottom-right inner corner is (ci, cj)): white squares are those with ci + cj even
+    for ci, cj in markers:
+        colour = -1.0 if (ci + cj) % 2 == 0 else 1.0
+        d = np.hypot(u - (ci - 0.5), v - (cj - 0.5))
+        with np.errstate(invalid="ignore"):
+            dot = 0.5 * (1.0 + erf((MARKER_RADIUS - d) / scale.mean(axis=-1) * ss))
+        dot = np.where(np.isfinite(dot), dot, 0.0)
+        out = out * (1.0 - dot) + colour * dot
     inside = (u > -1) & (u < cols) & (v > -1) & (v < rows)
     on_board = (u > -1 - margin) & (u < cols + margin) & (v > -1 - margin) & \
         (v < rows + margin)
@@ -100,7 +113,7 @@ def _checker(uv, scale, pattern, ss, margin):
 
 def render_chessboard(camera, rvec, tvec, pattern, blur=0.7, noise=2.0, vignetting=0.3,
                       levels=(40.0, 215.0), background=120.0, supersample=4, margin=0.6,
-                      seed=0):
+                      seed=0, markers=()):
     """Render a chessboard seen by ``camera`` from pose (rvec, tvec).
 
     >>> cam = CameraModel([[500, 0, 159.5], [0, 500, 119.5], [0, 0, 1]], (-0.2, 0.05),
@@ -135,7 +148,7 @@ def render_chessboard(camera, rvec, tvec, pattern, blur=0.7, noise=2.0, vignetti
     size = camera.image_size
     ss = int(supersample)
     uv, scale = _board_coordinates(camera, rodrigues(rvec), tvec, size, ss)
-    c = _checker(uv, scale, (cols, rows), ss, margin)
+    c = _checker(uv, scale, (cols, rows), ss, margin, markers)
     black, white = levels
     img = np.where(np.isnan(c), background, black + (white - black) * 0.5 * (c + 1.0))
     if blur > 0:

@@ -169,6 +169,7 @@ def summary(result, sd):
                                           "max": float(np.nanmax(sd)),
                                           "median": float(np.nanmedian(sd))},
             "rejected_views": dict(result.rejected),
+            "partial_views": dict(result.partial),
             "dropped_corners": {n: {str(i): why for i, why in d.items()}
                                 for n, d in result.dropped.items()}}
 

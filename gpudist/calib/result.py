@@ -28,6 +28,7 @@ class CalibrationResult:
     names : view names; rejected : views left out before calibration (name -> reason);
     detectors : view name -> the chessboard detector that found it (image calibration)
     dropped : view name -> {corner index: reason} for corners left out of a found view
+    partial : view name -> corners used, for views showing part of the board
     image_points : list of (N_i, 2) the observed pixels; residuals : list of (N_i, 2)
         projected minus observed, pixels
     covariance_named : (10, 10) covariance of (fx, fy, cx, cy, skew, k1, k2, p1, p2, k3)
@@ -58,6 +59,7 @@ class CalibrationResult:
     rejected: dict = field(default_factory=dict)
     detectors: dict = field(default_factory=dict)
     dropped: dict = field(default_factory=dict)
+    partial: dict = field(default_factory=dict)
     image_points: list = field(default_factory=list)
     residuals: list = field(default_factory=list)
     covariance_named: np.ndarray = None
@@ -110,6 +112,9 @@ class CalibrationResult:
         for n, r, pr, pd in zip(self.names, self.per_view_rms, self.projection_rms,
                                 self.projection_deviation):
             lines.append(f"  {n:{width}s}  {r:.6f}  {pr:.6f}  {pd:.2e}")
+        if self.partial:
+            lines.append(f"partial views ({len(self.partial)}): " + ", ".join(
+                f"{n} ({k} corners)" for n, k in self.partial.items()))
         if self.rejected:
             lines.append(f"rejected views ({len(self.rejected)}):")
             for n, why in self.rejected.items():

@@ -10,6 +10,7 @@ import numpy as np
 from .._optional import require
 from ..imageio import read_image
 from .corners import refine_corners
+from .partial import detect_partial
 
 #: the detectors tried, in order: OpenCV's sector-based detector, then the classic one
 DETECTORS = ("sb", "classic")
@@ -167,6 +168,7 @@ class Detections:
     ids : list of (n_i,) indices into the board's row-major corners: the corners kept in
         each found image (all, less those whose fit was rejected)
     dropped : dict name -> {corner index: reason} for the corners left out of a found image
+    partial : dict name -> number of corners kept, for the images showing part of the board
     """
 
     names: list = field(default_factory=list)
@@ -176,6 +178,7 @@ class Detections:
     image_size: tuple = None
     ids: list = field(default_factory=list)
     dropped: dict = field(default_factory=dict)
+    partial: dict = field(default_factory=dict)
 
     def object_points(self, pattern, square=1.0):
         """Per found image, the model points of its kept corners (:func:`board_points`)."""
@@ -183,12 +186,20 @@ class Detections:
         return [board[i] for i in self.ids]
 
 
-def detect_boards(images, pattern, names=None, detectors=DETECTORS, refine="fit"):
+def detect_boards(images, pattern, names=None, detectors=DETECTORS, refine="fit",
+                  markers=None):
     """Find the board in each image (paths or arrays); images of another size than the first
     are rejected, as are those where no detector finds the board and those where fewer than
     half the corners have a good fit. Corners whose fit is rejected are left out (``ids``,
-    ``dropped``)."""
+    ``dropped``).
+
+    ``markers`` (squares (ci, cj) with a dot, :mod:`gpudist.calib.partial`): the board is
+    found by the SB detector's marker mode, also when only part of it is in view, and each
+    view is indexed by the markers. Without markers only whole boards are used; a view
+    showing part of the board is rejected (its place on the board is unknown).
+    """
     pattern = _check_options(pattern, detectors, refine)
+    markers = _as_markers(markers, pattern)
     out = Detections()
     for k, img in enumerate(images):
         name = (names[k] if names is not None else
@@ -201,19 +212,76 @@ def detect_boards(images, pattern, names=None, detectors=DETECTORS, refine="fit"
             out.rejected[name] = (f"size {size[0]}x{size[1]}, expected "
                                   f"{out.image_size[0]}x{out.image_size[1]}")
             continue
-        pts, det, fit = _find(_as_gray(gray), pattern, detectors, refine)
+        gray = _as_gray(gray)
+        if markers is None:
+            pts, det, fit, ids, why = _find_whole(gray, pattern, detectors, refine)
+        else:
+            pts, det, fit, ids, why = _find_marked(gray, pattern, markers, refine)
         if pts is None:
-            out.rejected[name] = f"no {pattern[0]}x{pattern[1]} chessboard found"
+            out.rejected[name] = why
             continue
         keep = np.arange(len(pts)) if fit is None else np.nonzero(fit.ok)[0]
         if 2 * keep.size < len(pts):
             out.rejected[name] = (f"board found by {det}, but only {keep.size} of {len(pts)} "
                                   f"corners fit well")
             continue
+        order = np.argsort(ids[keep], kind="stable")                # board order
+        keep = keep[order]
         if keep.size < len(pts):
-            out.dropped[name] = {int(i): str(fit.reason[i]) for i in np.nonzero(~fit.ok)[0]}
+            out.dropped[name] = {int(ids[i]): str(fit.reason[i]) for i in np.nonzero(~fit.ok)[0]}
+        if len(pts) < pattern[0] * pattern[1]:
+            out.partial[name] = int(keep.size)
         out.names.append(name)
         out.corners.append(pts[keep])
-        out.ids.append(keep)
+        out.ids.append(ids[keep])
         out.detectors.append(det)
+    return out
+
+
+def _find_whole(gray, pattern, detectors, refine):
+    """(corners, detector, CornerFit or None, board ids, reason) of a whole board; when there
+    is none, the reason says whether part of one is in view."""
+    pts, det, fit = _find(gray, pattern, detectors, refine)
+    if pts is not None:
+        return pts, det, fit, np.arange(len(pts)), ""
+    part = detect_partial(gray, pattern)
+    why = f"no {pattern[0]}x{pattern[1]} chessboard found"
+    if part is not None:
+        r, c = part.grid
+        why += (f"; {c}x{r} of its corners are in view, but on a board without markers "
+                "a part cannot be placed (give the board's markers to use it)")
+    return None, None, None, None, why
+
+
+def _find_marked(gray, pattern, markers, refine):
+    """:func:`_find_whole` for a board with markers, whole or partial
+    (:func:`gpudist.calib.partial.detect_partial`)."""
+    part = detect_partial(gray, pattern, markers)
+    if part is None:
+        plain = detect_partial(gray, pattern)
+        why = f"no {pattern[0]}x{pattern[1]} chessboard with its markers found"
+        if plain is not None:
+            why += f" ({plain.grid[1]}x{plain.grid[0]} corners in view, but no marker)"
+        return None, None, None, None, why
+    if part.ids is None:
+        return None, None, None, None, part.reason
+    if refine == "opencv":
+        return part.corners, "sb-marker", None, part.ids, ""
+    fit = refine_corners(gray, part.corners, (part.grid[1], part.grid[0]))
+    return fit.points, "sb-marker", fit, part.ids, ""
+
+
+def _as_markers(markers, pattern):
+    """None, or the marker squares as a tuple of (ci, cj) inside the (cols, rows) board."""
+    if markers is None:
+        return None
+    try:
+        out = tuple((int(a), int(b)) for a, b in markers)
+    except (TypeError, ValueError):
+        raise TypeError(f"markers: expected (ci, cj) squares, got {markers!r}") from None
+    cols, rows = pattern
+    bad = [m for m in out if not (0 <= m[0] <= cols and 0 <= m[1] <= rows)]
+    if not out or bad:
+        raise ValueError(f"markers: expected squares (ci, cj) with 0 <= ci <= {cols}, "
+                         f"0 <= cj <= {rows}, got {list(out)!r}")
     return out
