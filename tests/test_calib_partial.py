@@ -96,3 +96,17 @@ def test_partial_views_calibrate_on_truth(tmp_path, capsys):
     data = json.loads((tmp_path / "rep" / "report.json").read_text())
     assert len(data["partial_views"]) == len(det.partial)
     assert set(data["rejected_views"]) == {paths[int(n.split()[-1])] for n in det.rejected}
+
+
+def test_a_real_plain_board_seen_in_part_is_rejected_with_the_reason(shared_data):
+    cv2 = pytest.importorskip("cv2")
+    from gpudist.calib import detect_boards
+    img = cv2.imread(str(shared_data / "chessboard_opencv" / "left01.jpg"), 0)
+    whole = detect_boards([img], (9, 6))
+    assert whole.names == ["image 0"] and whole.partial == {}
+    part = img.copy()
+    part[:, 400:] = 200                                  # the board's right end painted out
+    det = detect_boards([part], (9, 6))
+    assert det.names == []
+    assert "of its corners are in view" in det.rejected["image 0"]
+    assert "cannot be placed" in det.rejected["image 0"]
