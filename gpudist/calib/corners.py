@@ -70,9 +70,10 @@ def grid_directions(corners, pattern):
     return along.reshape(-1, 2), down.reshape(-1, 2), near.reshape(-1)
 
 
-def _model(theta, q):
+def _model(theta, q, jacobian=True):
     """Model grey levels and their Jacobian at offsets q (N, P, 2) from the centre:
-    ((N, P), (N, P, 9)), parameters (cx, cy, a1, a2, s, A, m, gx, gy)."""
+    ((N, P), (N, P, 9)), parameters (cx, cy, a1, a2, s, A, m, gx, gy); the values alone
+    without ``jacobian``."""
     a1, a2, s, A = theta[:, 2:3], theta[:, 3:4], theta[:, 4:5], theta[:, 5:6]
     gx, gy = theta[:, 7:8], theta[:, 8:9]
     c1, s1, c2, s2 = np.cos(a1), np.sin(a1), np.cos(a2), np.sin(a2)
@@ -80,9 +81,11 @@ def _model(theta, q):
     ua = (c1 * qx + s1 * qy) / s
     ub = (c2 * qx + s2 * qy) / s
     e1, e2 = erf(ua), erf(ub)
+    value = theta[:, 6:7] + gx * qx + gy * qy + A * e1 * e2
+    if not jacobian:
+        return value
     d1 = 2.0 / _SQRT_PI * np.exp(-ua * ua)
     d2 = 2.0 / _SQRT_PI * np.exp(-ub * ub)
-    value = theta[:, 6:7] + gx * qx + gy * qy + A * e1 * e2
     J = np.empty(q.shape[:2] + (9,))
     J[..., 0] = -gx - A * (d1 * c1 * e2 + e1 * d2 * c2) / s
     J[..., 1] = -gy - A * (d1 * s1 * e2 + e1 * d2 * s2) / s
@@ -196,7 +199,7 @@ def refine_corners(image, corners, pattern, radius=None, max_iter=30, tol=1e-4):
                                g[..., None])[..., 0]
         trial = th + step
         # the trial is judged on the same pixels and weights (the step of a fixed point)
-        m_t, _ = _model(trial, pos - trial[:, None, :2])
+        m_t = _model(trial, pos - trial[:, None, :2], jacobian=False)
         good = np.sum(w * (vals - m_t) ** 2, axis=1) <= cost
         theta[idx[good]] = trial[good]
         lam[idx] = np.where(good, np.maximum(lam[idx] / 3.0, 1e-7), lam[idx] * 4.0)
@@ -209,7 +212,7 @@ def _judge(theta, c0, patches, radius, active, iterations):
     """Flag poor fits; rejected corners keep their initial position."""
     vals, pos, inside = patches.around(theta[:, :2])
     w = _weights(pos, theta[:, :2], radius, inside)
-    model, _ = _model(theta, pos - theta[:, None, :2])
+    model = _model(theta, pos - theta[:, None, :2], jacobian=False)
     rel = np.sqrt(np.sum(w * (vals - model) ** 2, axis=1) / np.maximum(w.sum(axis=1), 1e-300))
     rel = rel / np.maximum(np.abs(theta[:, 5]), 1e-300)
     angle = np.abs(np.sin(theta[:, 2] - theta[:, 3]))
