@@ -80,7 +80,7 @@ class BlockInverse:
 def schur_inverse_blocks(U, W, Vb):
     """:class:`BlockInverse` of J^T J from its blocks; the small inverses (V_i, S) are taken
     with their diagonals scaled to 1 (conditioning)."""
-    ng, n_views = U.shape[0], W.shape[0]
+    ng = U.shape[0]
     dv = np.sqrt(np.maximum(np.einsum("vii->vi", Vb), 1e-300))      # (V, 6)
     Vinv = np.linalg.inv(Vb / dv[:, :, None] / dv[:, None, :]) / dv[:, :, None] / \
         dv[:, None, :]

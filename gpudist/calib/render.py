@@ -135,6 +135,9 @@ def render_chessboard(camera, rvec, tvec, pattern, blur=0.7, noise=2.0, vignetti
     supersample : samples per pixel side
     margin : white border around the squares, in squares
     seed : noise seed
+    markers : squares (ci, cj) with a dot of the other colour at their centre (OpenCV's
+        radon checkerboard; square (ci, cj) has inner corner (ci, cj) at its bottom right,
+        :mod:`gpudist.calib.partial`)
 
     Returns
     -------
