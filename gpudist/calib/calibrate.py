@@ -6,13 +6,13 @@ Host maths only.
 import numpy as np
 
 from .._checks import as_size, choice
-from ..models.brown_conrady import distort_jacobian, distort_normalized
 from ..models.camera import CameraModel
 from ..models.rotations import rotation_vector
 from .checks import check_solution, check_views
 from .homography import find_homographies
-from .projection import compare_up_to_scale, planar_projection_matrices
-from .refine import DISTORTIONS, INTRINSIC_NAMES, Problem, rodrigues_many
+from .projection import compare_up_to_scale_many, planar_projection_matrices
+from .refine import DISTORTIONS, INTRINSIC_NAMES, Problem
+from .reprojection import distort5, distort5_jacobian, rodrigues_many
 from .result import CalibrationResult
 from .zhang import extrinsics_from_homographies, focal_from_homographies, \
     intrinsics_from_homographies
@@ -48,11 +48,15 @@ def _view_arrays(points, name, width, names, n_views=None):
             arr = arr[:, 0]
         if arr.ndim != 2 or arr.shape[1] not in ((2, 3) if width == 3 else (2,)):
             raise ValueError(f"{name}: {label}: expected shape (N, {width}), got {arr.shape}")
+        out.append(arr)
+    if out and len({a.shape[1] for a in out}) == 1 and np.isfinite(np.concatenate(out)).all():
+        return out
+    for i, arr in enumerate(out):                          # name the first bad view
         bad = np.nonzero(~np.isfinite(arr).all(axis=1))[0]
         if bad.size:
+            label = names[i] if names is not None and i < len(names) else f"view {i}"
             raise ValueError(f"{name}: {label}: expected finite points, got non-finite point(s) "
                              f"at index {', '.join(map(str, bad[:5]))}")
-        out.append(arr)
     return out
 
 
@@ -94,60 +98,66 @@ def _initial_intrinsics(homographies, image_size, fix_skew, fix_principal_point,
     return focal_from_homographies(homographies, centre, 1.0 if fix_aspect_ratio else None)
 
 
-def _undistort_near(camera, points, iterations=8):
+def _undistort_near(camera, points, start=None, iterations=8):
     """Undistorted pixels of points the calibration fitted (inside the lens's well-behaved
-    region): plain Newton on d(x) = x_d from x = x_d, vectorised; the points where it does not
-    reach 1e-10 px fall back to CameraModel.undistort_points (and, where that fails too, keep
-    their distorted position)."""
-    xd = camera.to_normalized(points)
-    x = xd.copy()
+    region): plain Newton on d(x) = x_d (:func:`gpudist.calib.reprojection.distort5`),
+    vectorised, from ``start`` (normalised (n, 2), e.g. the model's projections of the same
+    points) or from x = x_d; the points where it does not reach 1e-10 px fall back to
+    CameraModel.undistort_points (and, where that fails too, keep their distorted
+    position)."""
+    xd = camera.to_normalized(points).T
+    x = xd.copy() if start is None else np.array(start, dtype=np.float64).T
     tol = 1e-10 / max(camera.fx, camera.fy)
-    for _ in range(iterations):
-        res = distort_normalized(x, camera.dist) - xd
-        if np.abs(res).max() <= 0.01 * tol:
+    dist = camera.dist_full[:5]
+    for i in range(iterations + 1):
+        u, v, (r2, L, _, _, _) = distort5(x[0], x[1], dist)
+        res = np.stack([u, v]) - xd
+        if i == iterations or np.abs(res).max() <= 0.01 * tol:
             break
-        J = distort_jacobian(x, camera.dist)
-        det = J[:, 0, 0] * J[:, 1, 1] - J[:, 0, 1] * J[:, 1, 0]
+        a, b, c = distort5_jacobian(x[0], x[1], dist, r2, L)
         with np.errstate(divide="ignore", invalid="ignore"):
-            x = x - np.stack([J[:, 1, 1] * res[:, 0] - J[:, 0, 1] * res[:, 1],
-                              J[:, 0, 0] * res[:, 1] - J[:, 1, 0] * res[:, 0]], 1) / det[:, None]
-    res = distort_normalized(x, camera.dist) - xd
-    out = camera.to_pixels(x)
-    bad = ~(np.abs(res).max(axis=1) <= tol)
+            x = x - np.stack([c * res[0] - b * res[1], a * res[1] - b * res[0]]) / (a * c - b * b)
+    out = camera.to_pixels(x.T)
+    bad = ~(np.abs(res).max(axis=0) <= tol)
     if bad.any():
         slow = camera.undistort_points(points[bad])
         out[bad] = np.where(np.isfinite(slow), slow, points[bad])
     return out
 
 
-def _uncertainties(problem, cov):
+def _uncertainties(problem, cov, pose_var):
     """Standard deviations {name: std} of the intrinsics and distortion, (V, 6) of the poses,
-    and the (10, 10) covariance of (fx, fy, cx, cy, skew, k1 .. k3)."""
+    and the (10, 10) covariance of (fx, fy, cx, cy, skew, k1 .. k3), from the covariance of
+    the free global parameters (ng, ng) and the variances of the poses (V, 6)."""
     nq, ng = len(problem.q0), problem.ng
     cov_intr = problem.M @ cov[:nq, :nq] @ problem.M.T
     std = dict(zip(INTRINSIC_NAMES, np.sqrt(np.maximum(np.diag(cov_intr), 0.0))))
     std_dist = np.zeros(5)
     std_dist[problem.dist_free] = np.sqrt(np.maximum(np.diag(cov)[nq:ng], 0.0))
     std.update(zip(("k1", "k2", "p1", "p2", "k3"), std_dist))
-    std_ext = np.sqrt(np.maximum(np.diag(cov)[ng:], 0.0)).reshape(problem.n_views, 6)
+    std_ext = np.sqrt(np.maximum(pose_var, 0.0))
     T = np.zeros((10, ng))                              # free global parameters -> named
     T[:5, :nq] = problem.M
     T[5 + problem.dist_free, nq + np.arange(len(problem.dist_free))] = 1.0
-    return std, std_ext, T @ cov[:ng, :ng] @ T.T
+    return std, std_ext, T @ cov @ T.T
 
 
 def _projection_matrices(problem, planar, imgs, camera, Rs, tvecs):
-    """Step 2: P_i by normalised DLT on the undistorted control points (eq. 27); with their
-    reprojection rms on those points (V,) and their deviation from K [R_i t_i] (V,)."""
-    und = np.split(_undistort_near(camera, np.concatenate(imgs)),
+    """Step 2: P_i by normalised DLT on the undistorted control points (eq. 27), the
+    undistortion and the homographies' refinement started from the calibrated model (its
+    projections, K [r1 r2 t]); with their reprojection rms on those points (V,) and their
+    deviation from K [R_i t_i] (V,)."""
+    Xc = Rs[:, :, :2] @ problem.padded.X + tvecs[:, :, None]
+    model = problem.padded.unpad(Xc[:, :2] / Xc[:, 2:3])                  # (n, 2) normalised
+    und = np.split(_undistort_near(camera, np.concatenate(imgs), model),
                    np.cumsum(problem.counts)[:-1])
-    Ps = planar_projection_matrices(planar, und, camera.K)
+    Q = camera.K @ np.concatenate([Rs, tvecs[:, :, None]], axis=2)        # K [R t]
+    Ps = planar_projection_matrices(planar, und, camera.K, start=Q[:, :, [0, 1, 3]])
     q = np.einsum("nij,nj->ni", Ps[problem.view][:, :, [0, 1, 3]],
                   np.column_stack([problem.X[:, :2], np.ones(len(problem.X))]))
     e = q[:, :2] / q[:, 2:3] - np.concatenate(und)
     p_rms = np.sqrt(np.add.reduceat(np.sum(e * e, axis=1), problem.starts) / problem.counts)
-    Q = camera.K @ np.concatenate([Rs, tvecs[:, :, None]], axis=2)
-    return Ps, p_rms, np.array([compare_up_to_scale(P, Qi) for P, Qi in zip(Ps, Q)])
+    return Ps, p_rms, compare_up_to_scale_many(Ps, Q)
 
 
 def calibrate(object_points, image_points, image_size, distortion="k1k2p1p2k3", fix_skew=True,
@@ -246,8 +256,9 @@ def calibrate(object_points, image_points, image_size, distortion="k1k2p1p2k3", 
     check_solution(K, rms, image_size)
     splits = np.cumsum(problem.counts)[:-1]
     per_view = np.sqrt(np.add.reduceat(sq, problem.starts) / problem.counts)
-    cov = problem.covariance(sol.x)
-    std, std_ext, cov_named = _uncertainties(problem, cov)
+    sigma2, inv = problem.covariance_blocks(sol.x, sol.normal)
+    std, std_ext, cov_named = _uncertainties(
+        problem, sigma2 * inv.Sinv, sigma2 * np.einsum("vii->vi", inv.pose_blocks()))
     camera = CameraModel(K, dist, image_size)
     Rs = rodrigues_many(rvecs)
     Ps, p_rms, p_dev = _projection_matrices(problem, planar, imgs, camera, Rs, tvecs)
@@ -257,7 +268,8 @@ def calibrate(object_points, image_points, image_size, distortion="k1k2p1p2k3", 
         std=std, std_extrinsics=std_ext, names=list(names), distortion=distortion,
         fixed={"skew": bool(fix_skew), "principal_point": bool(fix_principal_point),
                "aspect_ratio": bool(fix_aspect_ratio)},
-        n_points=int(len(res)), iterations=int(sol.nfev), initial_K=K0, covariance=cov,
+        n_points=int(len(res)), iterations=int(sol.nfev), initial_K=K0,
+        covariance_fn=lambda: sigma2 * inv.dense(),
         homographies=np.array(Hs), image_points=imgs, residuals=np.split(res, splits),
         covariance_named=cov_named)
 

@@ -16,18 +16,28 @@ def _same_view(a, b, tol):
 
 def check_views(image_points, image_size, names, min_views=MIN_DISTINCT_VIEWS):
     """Every view's points inside the (w, h) frame; at least ``min_views`` distinct views
-    (a view repeated adds no constraint)."""
+    (a view repeated adds no constraint). Two views are the same when they have as many points
+    and no point moved by more than 1e-6 of the frame; only views whose mean points are that
+    close are compared point by point."""
     w, h = image_size
-    for name, pts in zip(names, image_points):
-        points_in_frame(pts, image_size, f"image_points: {name}")
+    try:
+        points_in_frame(image_points, image_size, "image_points")
+    except ValueError:                                      # name the view
+        for name, pts in zip(names, image_points):
+            points_in_frame(pts, image_size, f"image_points: {name}")
     tol = 1e-6 * max(w, h)
-    distinct = []
-    for name, pts in zip(names, image_points):
-        if not any(_same_view(pts, other, tol) for _, other in distinct):
-            distinct.append((name, pts))
-    if len(distinct) < min_views:
+    counts = np.array([len(p) for p in image_points])
+    means = np.add.reduceat(np.concatenate(image_points), np.r_[0, np.cumsum(counts)[:-1]]) / \
+        counts[:, None]
+    close = np.abs(means[:, None, :] - means[None, :, :]).max(axis=2) <= tol    # (V, V)
+    close &= np.tri(len(counts), k=-1, dtype=bool)                  # earlier views only
+    distinct = np.ones(len(counts), dtype=bool)
+    for i, j in zip(*np.nonzero(close)):                            # rare: near-repeats
+        if distinct[j] and _same_view(image_points[i], image_points[j], tol):
+            distinct[i] = False
+    if distinct.sum() < min_views:
         raise ValueError(f"image_points: expected at least {min_views} distinct views, got "
-                         f"{len(distinct)} among {len(names)} (views repeated: they add no "
+                         f"{int(distinct.sum())} among {len(names)} (views repeated: they add no "
                          "constraint)")
 
 
