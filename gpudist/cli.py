@@ -95,7 +95,7 @@ def _undistort_model(args):
     if args.model is not None and args.profile is None and args.lens is None:
         return args.model
     from .profiles.read import model_for
-    from .video.pipeline import probe
+    from .video.probe import probe
     return model_for(probe(args.input)["size"], model=args.model, profile=args.profile,
                      lens=args.lens, focal=args.focal, camera=args.camera)
 
@@ -126,7 +126,7 @@ def _add_lenses(sub):
 
 
 def _cmd_undistort(args):
-    from .video import undistort_file
+    from . import files
     if args.old_framing is not None:
         print("gpudist undistort: warning: --output is deprecated; use --framing",
               file=sys.stderr)
@@ -141,7 +141,7 @@ def _cmd_undistort(args):
                       skip_corrupt=args.skip_corrupt, progress=not args.quiet,
                       chroma_siting=args.chroma_siting)
     try:
-        s = undistort_file(args.input, dst, model, **opts, **video_opts)
+        s = files.undistort_file(args.input, dst, model, **opts, **video_opts)
     except KeyboardInterrupt:
         print("gpudist undistort: interrupted; nothing written to the output",
               file=sys.stderr)

@@ -219,14 +219,14 @@ def test_empty_or_folder_output_paths_are_refused(tmp_path):
 
 
 def test_output_framing_flag_is_a_deprecated_alias_of_framing(tmp_path, capsys, monkeypatch):
-    import gpudist.video as video
+    import gpudist.files as files
     seen = {}
 
     def fake(src, dst, model, **opts):
         seen.update(opts)
         return {"kind": "image", "output": str(dst), "size": (2, 2), "dtype": "uint8",
                 "seconds": 0.0}
-    monkeypatch.setattr(video, "undistort_file", fake)
+    monkeypatch.setattr(files, "undistort_file", fake)
     (tmp_path / "in.png").write_bytes(b"")
     rc = main(["undistort", str(tmp_path / "in.png"), "-m", "m.json", "-o",
                str(tmp_path / "o.png"), "--output", "fit", "-q"])

@@ -122,7 +122,7 @@ def test_find_chessboard_small_pattern_and_image_are_value_errors():
 # -- messages ---------------------------------------------------------------------------------
 def test_library_messages_name_arguments_the_cli_translates_them():
     from gpudist.cli_rules import translate
-    from gpudist.video.pipeline import _check_paths, check_model_size
+    from gpudist.files import _check_paths, check_model_size
     m = RadialModel((4, 4), [1, 0, 1e-3], image_size=(8, 8))
     with pytest.raises(ValueError) as exc:
         check_model_size(m, (16, 16), False, "in.mp4")

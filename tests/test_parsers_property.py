@@ -139,7 +139,7 @@ def test_cli_argument_values_parse_or_exit_2(option, values):
 @given(arg_text)
 def test_board_and_bitrate_parse_or_value_error(text):
     from gpudist.calib import parse_board
-    from gpudist.video.pipeline import _parse_bitrate
+    from gpudist.video.encoder import _parse_bitrate
     try:
         cols, rows = parse_board(text)
         assert 3 <= cols <= 1000 and 3 <= rows <= 1000

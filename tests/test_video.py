@@ -213,7 +213,7 @@ def test_a_dead_consumer_does_not_block_the_producer():
     # stage): putting into that queue must raise its error, not wait for ever
     import queue
     import threading
-    from gpudist.video.pipeline import _put, _Stage
+    from gpudist.video.stages import _put, _Stage
 
     def fail():
         raise RuntimeError("encoder died")

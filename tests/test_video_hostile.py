@@ -166,7 +166,7 @@ def test_signals_leave_no_file(shared_data, tmp_path, signals):
 
 
 def test_very_slow_encoders_are_warned_about():
-    from gpudist.video.pipeline import _encoder_warnings
+    from gpudist.video.encoder import _encoder_warnings
     assert any("cinepak" in w for w in _encoder_warnings("cinepak", {}))
     assert any("placebo" in w for w in _encoder_warnings("libx264", {"preset": "placebo"}))
     assert _encoder_warnings("libx264", {"preset": "veryfast"}) == []

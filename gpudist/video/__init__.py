@@ -1,10 +1,11 @@
 """Video and image undistortion: decode -> OpenCL -> encode on native YUV planes (PyAV)."""
 from ..errors import CorruptVideoError
+from ..files import rescale_model, undistort_file, undistort_image
 from .formats import LAYOUTS, SITINGS
-from .images import undistort_file, undistort_image
-from .pipeline import probe, rescale_model, undistort_video
+from .pipeline import undistort_video
 from .planes import PlaneEngine
-from .stream import undistort_frames
+from .probe import probe
+from .stages import undistort_frames
 
 __all__ = ["undistort_video", "undistort_image", "undistort_file", "undistort_frames", "probe",
            "rescale_model", "PlaneEngine", "CorruptVideoError", "LAYOUTS", "SITINGS"]
