@@ -158,10 +158,13 @@ def _print_undistort_summary(s):
         print(f"{s['output']}: {s['size'][0]}x{s['size'][1]} {s['dtype']}, "
               f"{s['seconds']:.2f} s")
         return
-    st = s["stage_fps"]
+    st, th = s["stage_fps"], s["threads"]
+    device = "" if th["device"] is None else f", device {th['device']}"
     print(f"{s['output']}: {s['frames']} frames in {s['seconds']:.2f} s "
           f"({s['fps']:.1f} fps; decode {st['decode']:.0f}, undistort "
-          f"{st['undistort']:.0f}, encode {st['encode']:.0f} fps), {s['codec']} "
+          f"{st['undistort']:.0f}, encode {st['encode']:.0f} fps; undistort "
+          f"{100 * s['undistort_share']:.0f}% of the wall time; threads: decoder "
+          f"{th['decoder']}{device}, encoder {th['encoder']}), {s['codec']} "
           f"{s['pix_fmt']}; copied: {', '.join(s['copied_streams']) or 'none'}")
     if s["corrupt_frames"]:
         print(f"skipped corrupt frames: {', '.join(s['corrupt_frames'])}", file=sys.stderr)

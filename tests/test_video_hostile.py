@@ -66,8 +66,11 @@ def test_truncated_video_with_skip_corrupt_counts_what_is_missing(full, model, t
     s = undistort_video(src, tmp_path / "o.mp4", model, skip_corrupt=True)
     with av.open(str(tmp_path / "o.mp4")) as c:
         assert sum(1 for _ in c.decode(c.streams.video[0])) == s["frames"] < 30
+    # a packet that cannot be decoded is one frame; frame-threaded decoding reports the same
+    # loss as frames dropped after the last good one (how many depends on its threads)
     missing = sum(int(label.split()[0]) for label in s["corrupt_frames"]
                   if "frame(s)" in label)
+    missing += sum(1 for label in s["corrupt_frames"] if label.endswith("not decodable"))
     assert s["frames"] + missing == 30                # every frame written or counted
     # labels name distinct places, never the same frame number over and over
     assert len(set(s["corrupt_frames"])) == len(s["corrupt_frames"])
@@ -127,7 +130,7 @@ def test_profile_events_are_folded_memory_stays_flat(tmp_path, model, monkeypatc
             with open("/proc/self/statm") as f:
                 rss.append(int(f.read().split()[1]) * os.sysconf("SC_PAGE_SIZE"))
     s = undistort_video(src, tmp_path / "o.mp4", RadialModel((16, 12), [1, 0, 1e-4]),
-                        callback=watch, preset="ultrafast")
+                        callback=watch, preset="ultrafast", profile=True)
     assert s["frames"] == 2000
     assert max(pending) <= 4                     # totals, not one record per frame
     assert rss[1] - rss[0] < 30e6

@@ -1,7 +1,10 @@
 """The encoder of a video job: which codec (the input's family, what the container holds),
 which pixel format, its x264-style options and bit rate, its time base, its warnings."""
+from dataclasses import dataclass
 from fractions import Fraction
 from pathlib import Path
+
+from .probe import _import_av
 
 #: input codec -> encoders of the same family, first available wins
 _FAMILY = {"h264": ("libx264",), "hevc": ("libx265", "libx264"), "mpeg4": ("mpeg4",),
@@ -91,6 +94,11 @@ def _encoder_time_base(tb):
     return tb if tb.denominator <= 65535 else tb.limit_denominator(65535)
 
 
+def frame_rate(stream):
+    """The frame rate of a video stream: its average, FFmpeg's guess, its base rate, or 25."""
+    return Fraction(stream.average_rate or stream.guessed_rate or stream.base_rate or 25)
+
+
 def _clean_tags(meta):
     return {k: v for k, v in dict(meta).items() if k.lower() not in _STALE_TAGS}
 
@@ -111,3 +119,81 @@ def _parse_bitrate(value):
         return int(v)
     raise ValueError(f"bitrate: expected a positive number of bits/s (e.g. 4000000 or '4M'), "
                      f"got {value!r}")
+
+
+@dataclass(frozen=True)
+class EncoderChoice:
+    """What the output's video stream is encoded with: ``name`` (an FFmpeg encoder),
+    ``pix_fmt``, AVOptions ``options`` (preset, crf, ...), ``bit_rate`` (bits/s or None) and
+    ``warnings`` (why it will be slow)."""
+    name: str
+    pix_fmt: str
+    options: dict
+    bit_rate: object = None
+    warnings: tuple = ()
+
+
+def choose_encoder(av, in_codec, in_fmt, in_bit_rate, dst, *, codec=None, preset=None,
+                   crf=None, bit_rate=None, pix_fmt=None, extra=None):
+    """The :class:`EncoderChoice` for a video of codec ``in_codec`` and pixel format
+    ``in_fmt`` written to ``dst``: ``codec`` or the input's family (one the container
+    holds), ``pix_fmt`` or the input's when the encoder takes it, x264-style defaults
+    (veryfast / crf 23 for libx264) unless ``bit_rate`` (parsed, bits/s) is given; ValueError
+    naming what is refused."""
+    encoder = _pick_encoder(av, in_codec, codec, dst)
+    out_fmt = _pick_pix_fmt(av, encoder, pix_fmt, in_fmt)
+    opts = {k: str(v) for k, v in (extra or {}).items()}
+    defaults = _CRF_CODECS.get(encoder)
+    if defaults is not None:
+        if preset is not None or defaults[0] is not None:
+            opts.setdefault("preset", str(preset if preset is not None else defaults[0]))
+        if crf is not None or (bit_rate is None and defaults[1] is not None
+                               and "qp" not in opts):
+            opts.setdefault("crf", str(crf if crf is not None else defaults[1]))
+    else:
+        if preset is not None:
+            opts["preset"] = str(preset)
+        if crf is not None:
+            opts["crf"] = str(crf)
+    if bit_rate is None and defaults is None and in_bit_rate:
+        bit_rate = int(in_bit_rate)
+    return EncoderChoice(encoder, out_fmt, opts, bit_rate,
+                         tuple(_encoder_warnings(encoder, opts)))
+
+
+def open_encoder(stream, source, choice, size, threads, dst):
+    """Configure and open the encoder of the output video ``stream`` (added to the output
+    container) after ``choice``: frames of ``size`` (w, h), the input stream ``source``'s
+    time base (nearest one MPEG encoders take), colour description and aspect ratio,
+    ``threads`` encoder threads (0: FFmpeg's choice). Opened here, before any frame is
+    decoded, so settings the encoder refuses (crf -5, a preset it lacks) end the run before
+    any work; ValueError then."""
+    av = _import_av()
+    icc = source.codec_context
+    stream.width, stream.height = size
+    stream.pix_fmt = choice.pix_fmt
+    enc_tb = _encoder_time_base(source.time_base or 1 / frame_rate(source))
+    occ = stream.codec_context
+    occ.time_base = stream.time_base = enc_tb
+    # frame + slice threads (x264 then uses frame threads, as `ffmpeg -c:v libx264` does),
+    # not PyAV's slice-only default
+    occ.thread_type = "AUTO"
+    occ.thread_count = int(threads)
+    for attr in ("colorspace", "color_range", "color_primaries", "color_trc"):
+        try:
+            setattr(occ, attr, getattr(icc, attr))
+        except (AttributeError, ValueError, TypeError):
+            pass
+    if icc.sample_aspect_ratio:
+        occ.sample_aspect_ratio = icc.sample_aspect_ratio
+    if choice.bit_rate is not None:
+        occ.bit_rate = choice.bit_rate
+    occ.options = dict(choice.options)
+    try:
+        occ.open()
+    except av.error.FFmpegError as exc:
+        raise ValueError(f"{dst}: {choice.name} refused the settings {choice.options} ({exc}); "
+                         f"expected values it takes (e.g. libx264: crf 0..51, preset "
+                         f"ultrafast..placebo)") from None
+    stream.metadata.update(_clean_tags(source.metadata))
+    return enc_tb

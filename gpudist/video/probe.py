@@ -1,5 +1,6 @@
 """What a media file holds, found by opening it once (PyAV): image or video, size, pixel
 format, codec, frame count, rate, container and streams."""
+from dataclasses import dataclass
 from pathlib import Path
 
 from .._optional import require
@@ -9,13 +10,30 @@ def _import_av():
     return require("av", "video undistortion")
 
 
-# -- probing ------------------------------------------------------------------------------------
+@dataclass(frozen=True)
+class MediaInfo:
+    """What :func:`probe` found; also read as a dict (``info["size"]``)."""
+    kind: str
+    size: tuple
+    pix_fmt: str
+    codec: str
+    frames: int
+    rate: object
+    format: str
+    streams: list
+
+    def __getitem__(self, key):
+        if key not in self.__dataclass_fields__:
+            raise KeyError(key)
+        return getattr(self, key)
+
+
 def probe(path):
     """What ``path`` holds, by opening it (not by its extension).
 
     Returns
     -------
-    dict with ``kind`` ("image" or "video"), ``size`` (w, h), ``pix_fmt``, ``codec``,
+    MediaInfo (readable as a dict) with ``kind`` ("image" or "video"), ``size`` (w, h), ``pix_fmt``, ``codec``,
     ``frames`` (container's count, 0 when unknown), ``rate`` (Fraction or None), ``format``
     (container), ``streams`` (list of (index, type, codec)).
 
@@ -43,11 +61,10 @@ def probe(path):
                 cc.name in ("png", "mjpeg", "bmp", "tiff", "webp") and (s.frames or 0) <= 1
                 and s.duration is None and fmt not in ("mov,mp4,m4a,3gp,3g2,mj2", "avi",
                                                        "matroska,webm"))
-            return {"kind": "image" if image else "video", "size": (cc.width, cc.height),
-                    "pix_fmt": cc.pix_fmt, "codec": cc.name, "frames": int(s.frames or 0),
-                    "rate": s.average_rate or s.guessed_rate, "format": fmt,
-                    "streams": [(t.index, t.type, t.codec_context.name if t.codec_context
-                                 else None) for t in c.streams]}
+            return MediaInfo("image" if image else "video", (cc.width, cc.height), cc.pix_fmt,
+                             cc.name, int(s.frames or 0), s.average_rate or s.guessed_rate,
+                             fmt, [(t.index, t.type, t.codec_context.name if t.codec_context
+                                    else None) for t in c.streams])
     except av.error.FFmpegError as exc:
         raise ValueError(f"{path}: not a readable image or video ({exc})") from None
 

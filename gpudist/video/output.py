@@ -1,0 +1,66 @@
+"""The output container of a video job: opened on a temporary file, the undistorted video
+stream (its encoder opened by :func:`~gpudist.video.encoder.open_encoder`) and the input's
+audio and subtitle streams copied, in the input's order, with tags that stay true."""
+from dataclasses import dataclass, field
+
+from .encoder import _clean_tags, frame_rate, open_encoder
+
+
+@dataclass
+class Output:
+    """An open output: ``container``, the ``video`` stream and its encoder ``time_base``,
+    ``copies`` (input stream index -> output stream), and labels of the streams ``copied``
+    ("#1 audio aac") and ``dropped`` ("#2 data")."""
+    container: object
+    video: object
+    time_base: object
+    copies: dict = field(default_factory=dict)
+    copied: list = field(default_factory=list)
+    dropped: list = field(default_factory=list)
+
+    def close(self):
+        self.container.close()
+
+
+def open_output(av, inp, tmp, dst, choice, size, threads):
+    """Open ``tmp`` (the temporary file beside ``dst``, whose extension picks the container)
+    for the undistorted copy of ``inp``; returns an :class:`Output`. ValueError naming
+    ``dst`` when the container is unknown or cannot hold a stream; nothing is left open
+    then."""
+    try:
+        container = av.open(str(tmp), "w")
+    except ValueError as exc:
+        raise ValueError(f"{dst}: cannot write this container ({exc}); expected an "
+                         f"extension FFmpeg knows (.mp4, .mkv, .mov, .avi, .webm, ...), "
+                         f"got {dst.suffix or 'none'!r}") from None
+    try:
+        return _add_streams(container, inp, dst, choice, size, threads)
+    except BaseException:
+        try:
+            container.close()
+        except Exception:  # noqa: BLE001 -- the original error matters
+            pass
+        raise
+
+
+def _add_streams(container, inp, dst, choice, size, threads):
+    container.metadata.update(_clean_tags(inp.metadata))
+    vin = inp.streams.video[0]
+    out = Output(container, None, None)
+    for s in inp.streams:                  # in the input's order: #0 stays #0
+        if s is vin:
+            out.video = container.add_stream(choice.name, rate=frame_rate(vin))
+        elif s.type in ("audio", "subtitle"):
+            try:
+                o = container.add_stream_from_template(s)
+            except Exception as exc:  # noqa: BLE001 -- a container that cannot hold it
+                raise ValueError(f"{dst}: cannot carry {s.type} stream #{s.index} "
+                                 f"({s.codec_context.name}) in this container ({exc}); "
+                                 "expected a container that can (e.g. .mkv)") from None
+            o.metadata.update(_clean_tags(s.metadata))
+            out.copies[s.index] = o
+            out.copied.append(f"#{s.index} {s.type} {s.codec_context.name}")
+        else:
+            out.dropped.append(f"#{s.index} {s.type}")
+    out.time_base = open_encoder(out.video, vin, choice, size, threads, dst)
+    return out
