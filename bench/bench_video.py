@@ -5,8 +5,13 @@ veryfast crf 23), FFmpeg's decode + encode and decode alone, and an OpenCV pipel
 alone (upload + kernels + download of yuv420p frames) in frames per second, against cv2.remap
 of the same three planes, and the per-stage profile of our pipeline.
 
+Targets (issue 14): gpudist end to end at most 1.25x FFmpeg's decode + encode alone and at
+most 0.65x FFmpeg lenscorrection. Ours runs under its thread budget
+(gpudist.video.threads.ThreadBudget, printed); FFmpeg under its own choice of threads. With
+GPUDIST_DEVICE naming a GPU the same script measures the GPU path.
+
 Needs the ffmpeg binary (apt-get install -y ffmpeg). Usage:
-    python bench/bench_video.py [--frames 300] [--repeats 3] [--size 1920x1080]
+    python bench/bench_video.py [--frames 300] [--repeats 3] [--size 1920x1080] [--clip F]
 """
 import argparse
 import json
@@ -22,6 +27,7 @@ import numpy as np
 from timing import environment, interleaved, medians, report, write_json
 
 ROOT = Path(__file__).resolve().parents[1]
+POCL = "POCL_MAX_PTHREAD_COUNT"
 
 
 def run(cmd):
@@ -36,12 +42,18 @@ def main():
     ap.add_argument("--size", default="1920x1080")
     ap.add_argument("--k1", type=float, default=-0.08,
                     help="FFmpeg lenscorrection k1 (ours: the first-order equivalent model)")
+    ap.add_argument("--clip", type=Path, default=None,
+                    help="an H.264 clip to use instead of the generated one (e.g. "
+                    "../shared/data/video/cockatoo.mp4); its first --frames frames")
     args = ap.parse_args()
-    w, h = (int(v) for v in args.size.split("x"))
     ffmpeg = shutil.which("ffmpeg")
     if ffmpeg is None:
         sys.exit("bench_video needs the ffmpeg binary: apt-get install -y ffmpeg")
 
+    # the thread budget, claimed before this process initialises OpenCL (PoCL reads it then)
+    from gpudist.video.threads import ThreadBudget
+    budget = ThreadBudget.for_cores()
+    budget.claim_device_threads()
     import av
     import cv2
     import gpudist
@@ -50,10 +62,19 @@ def main():
 
     tmp = Path(tempfile.mkdtemp(prefix="gpudist-bench-video-"))
     src = tmp / "in.mp4"
-    # the test clip: testsrc2, H.264 yuv420p, the same settings as every encoder below
-    run([ffmpeg, "-y", "-loglevel", "error", "-f", "lavfi", "-i",
-         f"testsrc2=size={w}x{h}:rate=30", "-frames:v", str(args.frames), "-c:v", "libx264",
-         "-preset", "veryfast", "-crf", "23", "-pix_fmt", "yuv420p", str(src)])
+    if args.clip is None:
+        # the test clip: testsrc2, H.264 yuv420p, the same settings as every encoder below
+        w, h = (int(v) for v in args.size.split("x"))
+        run([ffmpeg, "-y", "-loglevel", "error", "-f", "lavfi", "-i",
+             f"testsrc2=size={w}x{h}:rate=30", "-frames:v", str(args.frames), "-c:v",
+             "libx264", "-preset", "veryfast", "-crf", "23", "-pix_fmt", "yuv420p", str(src)])
+    else:                                # its first frames, video only, as they are
+        run([ffmpeg, "-y", "-loglevel", "error", "-i", str(args.clip), "-map", "0:v:0",
+             "-frames:v", str(args.frames), "-c", "copy", str(src)])
+        with av.open(str(src)) as c:
+            vs = c.streams.video[0]
+            w, h = vs.codec_context.width, vs.codec_context.height
+            args.frames = sum(1 for _ in c.demux(vs) if _.size)
 
     # FFmpeg's lenscorrection: source radius = r (1 + k1 (r / r0)^2), r0 = half diagonal,
     # r the output radius. Ours, to first order the same: undistorted radius
@@ -85,7 +106,8 @@ def main():
 
     def ours_api():
         summaries.append(undistort_video(src, outs["ours_api"], model, codec="libx264",
-                                         preset="veryfast", crf=23, overwrite=True))
+                                         preset="veryfast", crf=23, overwrite=True,
+                                         profile=True))
 
     u = gpudist.Undistorter(model, (w, h))
     m = u.map
@@ -142,26 +164,39 @@ def main():
     med = medians(times)
     report(f"end to end, {w}x{h} H.264, {args.frames} frames (median of {args.repeats}), ms",
            med, baseline="ffmpeg lenscorrection bilinear + x264")
-    ratios = {"ffmpeg_lens_over_ours_cli": med["ffmpeg lenscorrection bilinear + x264"]
-              / med["gpudist undistort (CLI)"],
-              "ffmpeg_lens_over_ours_api": med["ffmpeg lenscorrection bilinear + x264"]
-              / med["gpudist.undistort_video (API)"],
-              "opencv_over_ours_api": med["OpenCV capture+remap+VideoWriter(mp4v)"]
-              / med["gpudist.undistort_video (API)"],
-              "ours_api_over_ffmpeg_decode_encode": med["gpudist.undistort_video (API)"]
-              / med["ffmpeg decode + x264 (no filter)"]}
-    print("speed-ups (>1: gpudist faster):", json.dumps({k: round(v, 3) for k, v in
-                                                         ratios.items()}))
+    floor, lens = med["ffmpeg decode + x264 (no filter)"], \
+        med["ffmpeg lenscorrection bilinear + x264"]
+    ratios = {}
+    for name, key in (("cli", "gpudist undistort (CLI)"),
+                      ("api", "gpudist.undistort_video (API)")):
+        ratios[f"ours_{name}_over_ffmpeg_decode_encode"] = med[key] / floor
+        ratios[f"ours_{name}_over_ffmpeg_lenscorrection"] = med[key] / lens
+    ratios["ours_api_over_opencv"] = med["gpudist.undistort_video (API)"] / \
+        med["OpenCV capture+remap+VideoWriter(mp4v)"]
+    print("time ratios (<1: gpudist faster):",
+          json.dumps({k: round(v, 3) for k, v in ratios.items()}))
+    for name in ("cli", "api"):
+        a = ratios[f"ours_{name}_over_ffmpeg_decode_encode"]
+        b = ratios[f"ours_{name}_over_ffmpeg_lenscorrection"]
+        print(f"targets ({name}): {a:.2f}x decode+encode (<= 1.25: "
+              f"{'met' if a <= 1.25 else 'not met'}), {b:.2f}x lenscorrection (<= 0.65: "
+              f"{'met' if b <= 0.65 else 'not met'})")
     stage_profile = {k: float(np.median([s["stages"][k] for s in summaries]))
                      for k in summaries[0]["stages"]}
+    share = float(np.median([s["undistort_share"] for s in summaries]))
     print("our stages (thread-busy seconds, median):",
-          json.dumps({k: round(v, 3) for k, v in stage_profile.items()}))
+          json.dumps({k: round(v, 3) for k, v in stage_profile.items()}),
+          f"undistort {100 * share:.0f}% of the wall time")
+    threads = summaries[0]["threads"]
+    print(f"threads: gpudist {json.dumps(threads)} (budget for {budget.cores} cores, "
+          f"{POCL}={os.environ.get(POCL)}); ffmpeg: its own choice (no -threads)")
 
     # -- the undistort stage alone: decoded yuv420p frames already in memory --------------
     with av.open(str(src)) as c:
         s = c.streams.video[0]
         s.thread_type = "AUTO"
-        frames = [f for _, f in zip(range(60), c.decode(s))]
+        frames = [f.reformat(format="yuv420p") if f.format.name != "yuv420p" else f
+                  for _, f in zip(range(60), c.decode(s))]
     eng = PlaneEngine(u, "yuv420p", slots=2, profile=True)
     out_frames = [av.VideoFrame(w, h, "yuv420p") for _ in range(2)]
 
@@ -215,6 +250,7 @@ def main():
     payload = {"env": environment(u.device_info), "size": [w, h], "frames": args.frames,
                "k1": args.k1, "end_to_end_ms": med, "end_to_end_all_ms": times,
                "ratios": ratios, "quality": quality, "our_stage_seconds": stage_profile,
+               "undistort_share": share, "threads": threads,
                "stage_alone_ms": stage_med, "stage_fps": stage_fps,
                "device_ms_per_frame": device_ms,
                "ffmpeg": subprocess.run([ffmpeg, "-version"], capture_output=True,

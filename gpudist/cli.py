@@ -334,7 +334,9 @@ def _cmd_fit_pixels(args):
                          "writes that image undistorted")
     outs = _fit_outputs(args, [args.source])
     if is_video(args.source):
-        frames, taken = sample_frames(args.source, 5 if args.frames is None else args.frames)
+        from .video.probe import probe
+        frames, taken = sample_frames(args.source, 5 if args.frames is None else args.frames,
+                                      total=probe(args.source).frames)
         print(f"{args.source}: {len(frames)} frames ({', '.join(map(str, taken))})")
     else:
         if args.frames is not None:

@@ -117,12 +117,13 @@ def undistort_file(src, dst, model, **options):
         raise FileNotFoundError(f"{path}: no such file")
     try:
         from .video.probe import probe
-        kind = probe(path)["kind"]
+        info = probe(path)
+        kind = info.kind
     except ImportError:
-        kind = "image" if path.suffix.lower() in _IMAGE_EXT else "video"
+        info, kind = None, "image" if path.suffix.lower() in _IMAGE_EXT else "video"
     if kind == "image":
         summary = undistort_image(src, dst, model, **options)
-    else:
-        summary = undistort_video(src, dst, model, **options)
+    else:                                # probed once: the result goes down
+        summary = undistort_video(src, dst, model, info=info, **options)
     summary["kind"] = kind
     return summary

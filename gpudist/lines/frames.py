@@ -15,17 +15,17 @@ def is_video(path):
     return Path(path).suffix.lower() in VIDEO_SUFFIXES
 
 
-def _import_av():
-    return require("av", "reading videos")
-
-
-def sample_frames(path, n):
+def sample_frames(path, n, total=None):
     """``n`` frames spread evenly over the clip (first to last), as (h, w, 3) BGR uint8.
 
     Parameters
     ----------
     path : str or Path
     n : int >= 1
+    total : int or None
+        The clip's frame count when the caller has probed it
+        (:func:`gpudist.video.probe.probe`); None or 0: the container's, else counted by
+        decoding once.
 
     Returns
     -------
@@ -33,10 +33,23 @@ def sample_frames(path, n):
     """
     if isinstance(n, bool) or not isinstance(n, (int, np.integer)) or n < 1:
         raise ValueError(f"frames: expected a positive integer, got {n!r}")
-    av = _import_av()
+    av = require("av", "reading videos")
     path = Path(path)
     if not path.is_file():
         raise FileNotFoundError(f"{path}: no such video")
+    if not total:
+        total = _count(av, path)
+    frames, taken, decoded = _pick(av, path, total, n)
+    if len(frames) < min(n, total) and decoded < total:
+        # the header over-counts (a damaged or oddly muxed clip): pick again from what decodes
+        frames, taken, _ = _pick(av, path, decoded, n)
+    if not frames:
+        raise ValueError(f"{path}: could not decode any frame")
+    return frames, taken
+
+
+def _count(av, path):
+    """The clip's frame count: the container's, else counted by decoding once."""
     try:
         container = av.open(str(path))
     except av.error.FFmpegError as exc:
@@ -52,13 +65,7 @@ def sample_frames(path, n):
                 total += 1
     if total <= 0:
         raise ValueError(f"{path}: the video holds no frames")
-    frames, taken, decoded = _pick(av, path, total, n)
-    if len(frames) < min(n, total) and decoded < total:
-        # the header over-counts (a damaged or oddly muxed clip): pick again from what decodes
-        frames, taken, _ = _pick(av, path, decoded, n)
-    if not frames:
-        raise ValueError(f"{path}: could not decode any frame")
-    return frames, taken
+    return total
 
 
 def _pick(av, path, total, n):
