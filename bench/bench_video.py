@@ -34,7 +34,7 @@ def run(cmd):
     subprocess.run(cmd, check=True, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
 
 
-def main():
+def parse_args():
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--frames", type=int, default=300)
     ap.add_argument("--repeats", type=int, default=3)
@@ -42,25 +42,18 @@ def main():
     ap.add_argument("--size", default="1920x1080")
     ap.add_argument("--k1", type=float, default=-0.08,
                     help="FFmpeg lenscorrection k1 (ours: the first-order equivalent model)")
+    ap.add_argument("--baseline", type=Path, default=None,
+                    help="a checkout of gpudist (e.g. /work/main) whose CLI runs beside ours, "
+                    "for before/after figures in one run")
     ap.add_argument("--clip", type=Path, default=None,
                     help="an H.264 clip to use instead of the generated one (e.g. "
                     "../shared/data/video/cockatoo.mp4); its first --frames frames")
-    args = ap.parse_args()
-    ffmpeg = shutil.which("ffmpeg")
-    if ffmpeg is None:
-        sys.exit("bench_video needs the ffmpeg binary: apt-get install -y ffmpeg")
+    return ap.parse_args()
 
-    # the thread budget, claimed before this process initialises OpenCL (PoCL reads it then)
-    from gpudist.video.threads import ThreadBudget
-    budget = ThreadBudget.for_cores()
-    budget.claim_device_threads()
-    import av
-    import cv2
-    import gpudist
-    from gpudist import reference as ref
-    from gpudist.video import PlaneEngine, undistort_video
 
-    tmp = Path(tempfile.mkdtemp(prefix="gpudist-bench-video-"))
+def make_clip(args, ffmpeg, tmp, av):
+    """The input: the generated testsrc2 clip, or the first frames of ``--clip``; returns
+    (path, w, h) and sets ``args.frames`` to the frames it holds."""
     src = tmp / "in.mp4"
     if args.clip is None:
         # the test clip: testsrc2, H.264 yuv420p, the same settings as every encoder below
@@ -75,15 +68,24 @@ def main():
             vs = c.streams.video[0]
             w, h = vs.codec_context.width, vs.codec_context.height
             args.frames = sum(1 for _ in c.demux(vs) if _.size)
+    return src, w, h
 
+
+def lens_model(gpudist, args, w, h):
+    """Our model equivalent to FFmpeg's lenscorrection with ``--k1``."""
     # FFmpeg's lenscorrection: source radius = r (1 + k1 (r / r0)^2), r0 = half diagonal,
     # r the output radius. Ours, to first order the same: undistorted radius
     # = rho (1 - k1 rho^2 / r0^2) (RadialModel polynomial, L = 1 + k_2 rho^2).
     r0 = np.hypot(w, h) / 2
     model = gpudist.RadialModel(((w - 1) / 2, (h - 1) / 2), [1.0, 0.0, -args.k1 / r0 ** 2],
                                 image_size=(w, h))
-    mpath = tmp / "model.json"
-    model.save(mpath)
+    return model
+
+
+def workloads(args, ffmpeg, tmp, src, model, mpath, w, h, m16, m16f):
+    """The end-to-end runs (name -> callable), and the list our API run's summaries go to."""
+    import cv2
+    from gpudist.video import undistort_video
     enc = ["-c:v", "libx264", "-preset", "veryfast", "-crf", "23"]
     outs = {k: tmp / f"{k}.mp4" for k in ("ff_lens", "ff_enc", "ours_cli", "ours_api", "cv")}
 
@@ -102,18 +104,20 @@ def main():
              "-o", str(outs["ours_cli"]), "--codec", "libx264", "--preset", "veryfast",
              "--crf", "23", "--overwrite", "--quiet"])
 
+    def baseline_cli():
+        env = dict(os.environ, PYTHONPATH=str(args.baseline.resolve()))
+        env.pop(POCL, None)                      # the baseline under its own choice
+        subprocess.run([sys.executable, "-m", "gpudist", "undistort", str(src), "--model",
+                        str(mpath), "-o", str(tmp / "baseline.mp4"), "--codec", "libx264",
+                        "--preset", "veryfast", "--crf", "23", "--overwrite", "--quiet"],
+                       check=True, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, env=env)
+
     summaries = []
 
     def ours_api():
         summaries.append(undistort_video(src, outs["ours_api"], model, codec="libx264",
                                          preset="veryfast", crf=23, overwrite=True,
                                          profile=True))
-
-    u = gpudist.Undistorter(model, (w, h))
-    m = u.map
-    mapx = np.where(np.isfinite(m[..., 0]), m[..., 0], -10).astype(np.float32)
-    mapy = np.where(np.isfinite(m[..., 1]), m[..., 1], -10).astype(np.float32)
-    m16, m16f = cv2.convertMaps(mapx, mapy, cv2.CV_16SC2)
 
     def opencv():
         cap = cv2.VideoCapture(str(src))
@@ -129,10 +133,18 @@ def main():
         cap.release()
         wr.release()
 
-    # correctness before any number: every run keeps every frame; ours matches the reference
-    ours_api()
-    ff_lens()
-    opencv()
+    runs = {"gpudist undistort (CLI)": ours_cli, "gpudist.undistort_video (API)": ours_api,
+                 "ffmpeg lenscorrection bilinear + x264": ff_lens,
+                 "ffmpeg decode + x264 (no filter)": ff_enc, "ffmpeg decode only": ff_dec,
+                 "OpenCV capture+remap+VideoWriter(mp4v)": opencv}
+    if args.baseline is not None:
+        runs[f"baseline CLI ({args.baseline})"] = baseline_cli
+    return runs, outs, summaries
+
+
+def check_outputs(av, ref, args, src, outs, m):
+    """Correctness before any number: every run keeps every frame; ours matches the
+    reference (PSNR of the first frame's luma)."""
     n_in = sum(1 for _ in av.open(str(src)).decode(video=0))
     for k in ("ours_api", "ff_lens", "cv"):
         n = sum(1 for _ in av.open(str(outs[k])).decode(video=0))
@@ -154,13 +166,14 @@ def main():
                "ffmpeg_lenscorrection_vs_our_reference_psnr_db": psnr(y_ff, y_ref)}
     assert quality["ours_vs_reference_psnr_db"] > 30, quality
     print(f"quality (first frame, luma): {json.dumps(quality)}")
+    return quality
 
-    workloads = {"gpudist undistort (CLI)": ours_cli, "gpudist.undistort_video (API)": ours_api,
-                 "ffmpeg lenscorrection bilinear + x264": ff_lens,
-                 "ffmpeg decode + x264 (no filter)": ff_enc, "ffmpeg decode only": ff_dec,
-                 "OpenCV capture+remap+VideoWriter(mp4v)": opencv}
+
+def end_to_end(args, runs, summaries, budget, w, h):
+    """The interleaved end-to-end runs: medians, ratios against the targets, our stages and
+    thread counts."""
     summaries.clear()
-    times = interleaved(workloads, repeats=args.repeats, warmup=0)
+    times = interleaved(runs, repeats=args.repeats, warmup=0)
     med = medians(times)
     report(f"end to end, {w}x{h} H.264, {args.frames} frames (median of {args.repeats}), ms",
            med, baseline="ffmpeg lenscorrection bilinear + x264")
@@ -171,6 +184,11 @@ def main():
                       ("api", "gpudist.undistort_video (API)")):
         ratios[f"ours_{name}_over_ffmpeg_decode_encode"] = med[key] / floor
         ratios[f"ours_{name}_over_ffmpeg_lenscorrection"] = med[key] / lens
+    if args.baseline is not None:
+        ratios["baseline_cli_over_ffmpeg_decode_encode"] = \
+            med[f"baseline CLI ({args.baseline})"] / floor
+        ratios["baseline_cli_over_ffmpeg_lenscorrection"] = \
+            med[f"baseline CLI ({args.baseline})"] / lens
     ratios["ours_api_over_opencv"] = med["gpudist.undistort_video (API)"] / \
         med["OpenCV capture+remap+VideoWriter(mp4v)"]
     print("time ratios (<1: gpudist faster):",
@@ -191,7 +209,15 @@ def main():
     print(f"threads: gpudist {json.dumps(threads)} (budget for {budget.cores} cores, "
           f"{POCL}={os.environ.get(POCL)}); ffmpeg: its own choice (no -threads)")
 
-    # -- the undistort stage alone: decoded yuv420p frames already in memory --------------
+    return {"end_to_end_ms": med, "end_to_end_all_ms": times, "ratios": ratios,
+            "our_stage_seconds": stage_profile, "undistort_share": share, "threads": threads}
+
+
+def stage_alone(args, av, u, src, w, h, m16, m16f):
+    """The undistort stage alone: decoded yuv420p frames already in memory, ours against
+    cv2.remap of the same three planes."""
+    import cv2
+    from gpudist.video import PlaneEngine
     with av.open(str(src)) as c:
         s = c.streams.video[0]
         s.thread_type = "AUTO"
@@ -247,15 +273,46 @@ def main():
           "(target >= 300)")
     print("device ms per frame:", json.dumps({k: round(v, 3) for k, v in device_ms.items()}))
 
+    return {"stage_alone_ms": stage_med, "stage_fps": stage_fps,
+            "device_ms_per_frame": device_ms}
+
+
+def main():
+    args = parse_args()
+    ffmpeg = shutil.which("ffmpeg")
+    if ffmpeg is None:
+        sys.exit("bench_video needs the ffmpeg binary: apt-get install -y ffmpeg")
+    # the thread budget, claimed before this process initialises OpenCL (PoCL reads it then)
+    from gpudist.video.threads import ThreadBudget
+    budget = ThreadBudget.for_cores()
+    budget.claim_device_threads()
+    import av
+    import cv2
+    import gpudist
+    from gpudist import reference as ref
+
+    tmp = Path(tempfile.mkdtemp(prefix="gpudist-bench-video-"))
+    src, w, h = make_clip(args, ffmpeg, tmp, av)
+    model = lens_model(gpudist, args, w, h)
+    mpath = tmp / "model.json"
+    model.save(mpath)
+    u = gpudist.Undistorter(model, (w, h))
+    m = u.map
+    mapx = np.where(np.isfinite(m[..., 0]), m[..., 0], -10).astype(np.float32)
+    mapy = np.where(np.isfinite(m[..., 1]), m[..., 1], -10).astype(np.float32)
+    m16, m16f = cv2.convertMaps(mapx, mapy, cv2.CV_16SC2)
+    runs, outs, summaries = workloads(args, ffmpeg, tmp, src, model, mpath, w, h, m16, m16f)
+    for name in ("gpudist.undistort_video (API)", "ffmpeg lenscorrection bilinear + x264",
+                 "OpenCV capture+remap+VideoWriter(mp4v)"):
+        runs[name]()
+    quality = check_outputs(av, ref, args, src, outs, m)
     payload = {"env": environment(u.device_info), "size": [w, h], "frames": args.frames,
-               "k1": args.k1, "end_to_end_ms": med, "end_to_end_all_ms": times,
-               "ratios": ratios, "quality": quality, "our_stage_seconds": stage_profile,
-               "undistort_share": share, "threads": threads,
-               "stage_alone_ms": stage_med, "stage_fps": stage_fps,
-               "device_ms_per_frame": device_ms,
-               "ffmpeg": subprocess.run([ffmpeg, "-version"], capture_output=True,
-                                        text=True).stdout.splitlines()[0],
-               "pyav": av.__version__}
+               "k1": args.k1, "quality": quality}
+    payload.update(end_to_end(args, runs, summaries, budget, w, h))
+    payload.update(stage_alone(args, av, u, src, w, h, m16, m16f))
+    payload.update({"ffmpeg": subprocess.run([ffmpeg, "-version"], capture_output=True,
+                                             text=True).stdout.splitlines()[0],
+                    "pyav": av.__version__})
     write_json("bench_video", payload)
     shutil.rmtree(tmp, ignore_errors=True)
 

@@ -21,10 +21,11 @@ def model():
     return RadialModel((48.3, 31.6), [1, 0, 6e-5], image_size=(96, 64))
 
 
-def test_budget_gives_the_encoder_a_thread_per_core_and_the_rest_a_quarter():
+def test_budget_gives_encoder_and_device_a_thread_per_core_the_decoder_half():
     assert ThreadBudget.for_cores(1) == ThreadBudget(1, 1, 1, 1)
-    assert ThreadBudget.for_cores(2) == ThreadBudget(2, 1, 1, 2)
-    assert ThreadBudget.for_cores(16) == ThreadBudget(16, 4, 4, 16)
+    assert ThreadBudget.for_cores(2) == ThreadBudget(2, 1, 2, 2)
+    assert ThreadBudget.for_cores(3) == ThreadBudget(3, 1, 3, 3)
+    assert ThreadBudget.for_cores(16) == ThreadBudget(16, 8, 16, 16)
     assert ThreadBudget.for_cores().cores >= 1
     with pytest.raises(ValueError, match="positive integer, got 0"):
         ThreadBudget.for_cores(0)
@@ -34,7 +35,7 @@ def test_budget_asks_pocl_only_when_the_environment_does_not_say(monkeypatch):
     monkeypatch.setenv("POCL_MAX_PTHREAD_COUNT", "7")
     assert ThreadBudget.for_cores(2).claim_device_threads() == "7"
     monkeypatch.delenv("POCL_MAX_PTHREAD_COUNT")
-    assert ThreadBudget.for_cores(2).claim_device_threads() == "1"
+    assert ThreadBudget.for_cores(2).claim_device_threads() == "2"
 
 
 def test_summary_names_threads_and_the_undistort_share(clip, model, tmp_path):

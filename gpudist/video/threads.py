@@ -22,9 +22,9 @@ class ThreadBudget:
     the worker threads of a CPU OpenCL device (PoCL), which a GPU does not use.
 
     >>> ThreadBudget.for_cores(2)
-    ThreadBudget(cores=2, decoder=1, device=1, encoder=2)
+    ThreadBudget(cores=2, decoder=1, device=2, encoder=2)
     >>> ThreadBudget.for_cores(16)
-    ThreadBudget(cores=16, decoder=4, device=4, encoder=16)
+    ThreadBudget(cores=16, decoder=8, device=16, encoder=16)
     """
     cores: int
     decoder: int
@@ -35,17 +35,18 @@ class ThreadBudget:
     def for_cores(cls, cores=None):
         """The budget for ``cores`` (None: :func:`usable_cores`).
 
-        The encoder does most of the work (x264 veryfast at 1080p: about four times the
-        decoder's and the resampler's together), so it gets one thread per core and nothing
-        more (FFmpeg's own choice, 1.5 per core, only adds switching); the decoder and the
-        device a quarter of the cores each (at least one): they then finish their share of
-        a frame while the encoder's threads wait on each other, instead of preempting them.
+        Per 1080p H.264 frame on the 2-core test machine, under load: decode 11.5 ms of CPU,
+        undistort 25-30 ms, x264 veryfast 55 ms. The encoder gets one thread per core
+        (FFmpeg's own choice, 1.5 per core, only adds switching). The device stage is
+        serial (frames in order, two in flight), so its kernels should end as soon as
+        possible: PoCL keeps a worker per core, idle workers sleep; with one worker the stage
+        held the encoder up (its share of the wall time rose from about 50% to about 80%).
+        The decoder, the lightest stage, gets half the cores (at least one).
         """
         n = usable_cores() if cores is None else int(cores)
         if n < 1:
             raise ValueError(f"cores: expected a positive integer, got {cores!r}")
-        quarter = max(1, n // 4)
-        return cls(n, quarter, quarter, n)
+        return cls(n, max(1, n // 2), n, n)
 
     def claim_device_threads(self):
         """Ask PoCL for ``device`` worker threads (``POCL_MAX_PTHREAD_COUNT``) unless the
