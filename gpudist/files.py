@@ -45,7 +45,7 @@ def check_model_size(model, size, rescale, path):
     return model
 
 
-def _as_model(model):
+def as_model(model):
     if isinstance(model, (str, os.PathLike)):
         from .models import load_model
         return load_model(model)
@@ -53,7 +53,7 @@ def _as_model(model):
 
 
 # -- input and output paths (the output goes through a temporary file beside it) -----------
-def _check_paths(src, dst, overwrite):
+def check_paths(src, dst, overwrite):
     """``(src, dst)`` as Paths: refused when ``dst`` is ``src`` (after ``..``, symlinks, hard
     links), exists without ``overwrite``, or lies in no folder; stale temporary files of
     killed runs beside ``dst`` are removed."""
@@ -81,12 +81,12 @@ def undistort_image(src, dst, model, *, interpolation="linear", fill=0, output="
     """
     import time
     t0 = time.perf_counter()
-    src, dst = _check_paths(src, dst, overwrite)
+    src, dst = check_paths(src, dst, overwrite)
     img = read_image(src)
     if img.dtype not in (np.uint8, np.uint16, np.float32):
         raise ValueError(f"{src}: expected 8-bit, 16-bit or float32 samples, got {img.dtype}")
     h, w = img.shape[:2]
-    model = check_model_size(_as_model(model), (w, h), rescale_model, src)
+    model = check_model_size(as_model(model), (w, h), rescale_model, src)
     channels = 1 if img.ndim == 2 else img.shape[2]
     if channels == 2:
         raise ValueError(f"{src}: expected 1, 3 or 4 channels, got 2")

@@ -122,13 +122,13 @@ def test_find_chessboard_small_pattern_and_image_are_value_errors():
 # -- messages ---------------------------------------------------------------------------------
 def test_library_messages_name_arguments_the_cli_translates_them():
     from gpudist.cli_rules import translate
-    from gpudist.files import _check_paths, check_model_size
+    from gpudist.files import check_model_size, check_paths
     m = RadialModel((4, 4), [1, 0, 1e-3], image_size=(8, 8))
     with pytest.raises(ValueError) as exc:
         check_model_size(m, (16, 16), False, "in.mp4")
     assert "--" not in str(exc.value) and "rescale_model=True" in str(exc.value)
     assert "--rescale-model" in translate(exc.value)
     with pytest.raises(ValueError) as exc:
-        _check_paths(__file__, __file__, overwrite=True)
+        check_paths(__file__, __file__, overwrite=True)
     assert "--" not in str(exc.value)
     assert translate("output='crop': no rectangle") == "--framing crop: no rectangle"

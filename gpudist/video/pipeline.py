@@ -13,7 +13,7 @@ from .._atomic import commit, discard, temp_beside
 from .._checks import choice
 from .._optional import require
 from ..errors import CorruptVideoError  # noqa: F401 -- its old home (tests import it here)
-from ..files import _as_model, _check_paths, check_model_size
+from ..files import as_model, check_model_size, check_paths
 from ..framing import OUTPUT_MODES
 from ..undistort import INTERPOLATIONS, Undistorter
 from .encoder import _parse_bitrate, choose_encoder, frame_rate
@@ -110,9 +110,9 @@ def undistort_video(src, dst, model, *, codec=None, preset=None, crf=None, bitra
         choice(chroma_siting, "chroma_siting", SITINGS)
     bit_rate = None if bitrate is None else _parse_bitrate(bitrate)   # refused up front
     budget = _budget(threads)
-    src, dst = _check_paths(src, dst, overwrite)
+    src, dst = check_paths(src, dst, overwrite)
     info = probe(src) if info is None else info
-    model = check_model_size(_as_model(model), info.size, rescale_model, src)
+    model = check_model_size(as_model(model), info.size, rescale_model, src)
     budget.claim_device_threads()
     inp = _open_input(av, src, budget.decoder)
     tmp = temp_beside(dst)
