@@ -21,11 +21,11 @@ def model():
     return RadialModel((48.3, 31.6), [1, 0, 6e-5], image_size=(96, 64))
 
 
-def test_budget_gives_encoder_and_device_a_thread_per_core_the_decoder_half():
+def test_budget_gives_the_encoder_x264s_share_the_device_a_core_each_the_decoder_half():
     assert ThreadBudget.for_cores(1) == ThreadBudget(1, 1, 1, 1)
-    assert ThreadBudget.for_cores(2) == ThreadBudget(2, 1, 2, 2)
-    assert ThreadBudget.for_cores(3) == ThreadBudget(3, 1, 3, 3)
-    assert ThreadBudget.for_cores(16) == ThreadBudget(16, 8, 16, 16)
+    assert ThreadBudget.for_cores(2) == ThreadBudget(2, 1, 2, 3)
+    assert ThreadBudget.for_cores(3) == ThreadBudget(3, 1, 3, 4)
+    assert ThreadBudget.for_cores(16) == ThreadBudget(16, 8, 16, 24)
     assert ThreadBudget.for_cores().cores >= 1
     with pytest.raises(ValueError, match="positive integer, got 0"):
         ThreadBudget.for_cores(0)

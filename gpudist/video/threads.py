@@ -22,9 +22,9 @@ class ThreadBudget:
     the worker threads of a CPU OpenCL device (PoCL), which a GPU does not use.
 
     >>> ThreadBudget.for_cores(2)
-    ThreadBudget(cores=2, decoder=1, device=2, encoder=2)
+    ThreadBudget(cores=2, decoder=1, device=2, encoder=3)
     >>> ThreadBudget.for_cores(16)
-    ThreadBudget(cores=16, decoder=8, device=16, encoder=16)
+    ThreadBudget(cores=16, decoder=8, device=16, encoder=24)
     """
     cores: int
     decoder: int
@@ -36,17 +36,19 @@ class ThreadBudget:
         """The budget for ``cores`` (None: :func:`usable_cores`).
 
         Per 1080p H.264 frame on the 2-core test machine, under load: decode 11.5 ms of CPU,
-        undistort 25-30 ms, x264 veryfast 55 ms. The encoder gets one thread per core
-        (FFmpeg's own choice, 1.5 per core, only adds switching). The device stage is
+        undistort 25-30 ms, x264 veryfast 55 ms. The encoder, the stage that bounds the
+        pipeline (busy 94% of the wall time), gets what x264 takes alone: 1.5 threads per
+        core (its frame threads wait on each other's reference rows). The device stage is
         serial (frames in order, two in flight), so its kernels should end as soon as
         possible: PoCL keeps a worker per core, idle workers sleep; with one worker the stage
         held the encoder up (its share of the wall time rose from about 50% to about 80%).
-        The decoder, the lightest stage, gets half the cores (at least one).
+        The decoder, the lightest stage, gets half the cores, not FFmpeg's cores + 1 frame
+        threads (one thread keeps up: busy 44% of the wall time).
         """
         n = usable_cores() if cores is None else int(cores)
         if n < 1:
             raise ValueError(f"cores: expected a positive integer, got {cores!r}")
-        return cls(n, max(1, n // 2), n, n)
+        return cls(n, max(1, n // 2), n, n + n // 2)
 
     def claim_device_threads(self):
         """Ask PoCL for ``device`` worker threads (``POCL_MAX_PTHREAD_COUNT``) unless the
