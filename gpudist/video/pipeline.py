@@ -119,7 +119,7 @@ def undistort_video(src, dst, model, *, codec=None, preset=None, crf=None, bitra
     out = pbar = None
     try:
         vin = inp.streams.video[0]
-        engine = _plane_engine(av, vin.codec_context, model, dict(
+        engine, dev = _plane_engine(av, vin.codec_context, model, dict(
             interpolation=interpolation, fill=fill, output=output, device=device),
             chroma_siting, slots, profile)
         enc = choose_encoder(av, vin.codec_context.name, vin.codec_context.pix_fmt,
@@ -143,8 +143,8 @@ def undistort_video(src, dst, model, *, codec=None, preset=None, crf=None, bitra
     finally:
         if pbar is not None:
             pbar.close()
-    return _summary(src, dst, time.perf_counter() - t_start, stages, engine, enc, budget,
-                    tally, info.pix_fmt)
+    return _summary(src, dst, time.perf_counter() - t_start, stages, engine, enc,
+                    _threads(budget, dev), tally, info.pix_fmt)
 
 
 def _budget(threads):
@@ -170,8 +170,8 @@ def _open_input(av, src, decoder_threads):
 
 
 def _plane_engine(av, icc, model, undistorter_options, chroma_siting, slots, profile):
-    """The PlaneEngine for the input's frames: its own pixel format when the engine holds it
-    natively, else planar RGB of the same depth (the RGB path)."""
+    """The PlaneEngine for the input's frames (its own pixel format when the engine holds it
+    natively, else planar RGB of the same depth: the RGB path) and the OpenCL device."""
     w, h = icc.width, icc.height
     eng_fmt = icc.pix_fmt
     if eng_fmt not in LAYOUTS:
@@ -181,7 +181,7 @@ def _plane_engine(av, icc, model, undistorter_options, chroma_siting, slots, pro
         eng_fmt = rgb_fallback(bits, alpha)
     u = Undistorter(model, (w, h), **undistorter_options)
     return PlaneEngine(u, eng_fmt, chroma_siting=chroma_siting, colorspace=icc.colorspace,
-                       color_range=icc.color_range, slots=slots, profile=profile)
+                       color_range=icc.color_range, slots=slots, profile=profile), u.device
 
 
 def _progress_bar(src, info, vin):
@@ -203,23 +203,27 @@ def _close_quietly(out, inp):
                 pass
 
 
-def _summary(src, dst, seconds, stages, engine, enc, budget, tally, in_fmt):
+def _threads(budget, device):
+    """The thread counts in force: the budget's, and PoCL's workers (its compute units) on a
+    CPU device (None on a GPU)."""
+    cpu = bool(device.type & 2)              # CL_DEVICE_TYPE_CPU
+    return {"cores": budget.cores, "decoder": budget.decoder,
+            "device": device.max_compute_units if cpu else None, "encoder": budget.encoder}
+
+
+def _summary(src, dst, seconds, stages, engine, enc, threads, tally, in_fmt):
     """The summary dict of :func:`undistort_video`."""
     reader, device, writer = stages
     done = device.done
     times = {"decode": reader.seconds, "undistort": device.seconds, "encode": writer.seconds}
     if engine.profile:
         times.update({f"device_{k}": v for k, v in engine.stage_seconds().items()})
-    dev = engine.undistorter.device
-    cpu = bool(dev.type & 2)                 # CL_DEVICE_TYPE_CPU: PoCL's workers
     return {"input": str(src), "output": str(dst), "frames": done, "seconds": seconds,
             "fps": done / seconds if seconds > 0 else float("inf"),
             "stages": times,
             "stage_fps": {k: (done / v if v > 0 else float("inf")) for k, v in times.items()},
             "undistort_share": device.seconds / seconds if seconds > 0 else 0.0,
-            "threads": {"cores": budget.cores, "decoder": budget.decoder,
-                        "device": dev.max_compute_units if cpu else None,
-                        "encoder": budget.encoder},
+            "threads": threads,
             "codec": enc.name, "pix_fmt": enc.pix_fmt, "engine_pix_fmt": engine.pix_fmt,
             "path": "planes" if engine.pix_fmt == in_fmt else "rgb",
             "size": tuple(engine.out_size), "copied_streams": writer.output.copied,
