@@ -95,7 +95,7 @@ def _undistort_model(args):
     if args.model is not None and args.profile is None and args.lens is None:
         return args.model
     from .profiles.read import model_for
-    from .video.pipeline import probe
+    from .video.probe import probe
     return model_for(probe(args.input)["size"], model=args.model, profile=args.profile,
                      lens=args.lens, focal=args.focal, camera=args.camera)
 
@@ -126,7 +126,7 @@ def _add_lenses(sub):
 
 
 def _cmd_undistort(args):
-    from .video import undistort_file
+    from . import files
     if args.old_framing is not None:
         print("gpudist undistort: warning: --output is deprecated; use --framing",
               file=sys.stderr)
@@ -141,7 +141,7 @@ def _cmd_undistort(args):
                       skip_corrupt=args.skip_corrupt, progress=not args.quiet,
                       chroma_siting=args.chroma_siting)
     try:
-        s = undistort_file(args.input, dst, model, **opts, **video_opts)
+        s = files.undistort_file(args.input, dst, model, **opts, **video_opts)
     except KeyboardInterrupt:
         print("gpudist undistort: interrupted; nothing written to the output",
               file=sys.stderr)
@@ -158,10 +158,13 @@ def _print_undistort_summary(s):
         print(f"{s['output']}: {s['size'][0]}x{s['size'][1]} {s['dtype']}, "
               f"{s['seconds']:.2f} s")
         return
-    st = s["stage_fps"]
+    st, th = s["stage_fps"], s["threads"]
+    device = "" if th["device"] is None else f", device {th['device']}"
     print(f"{s['output']}: {s['frames']} frames in {s['seconds']:.2f} s "
           f"({s['fps']:.1f} fps; decode {st['decode']:.0f}, undistort "
-          f"{st['undistort']:.0f}, encode {st['encode']:.0f} fps), {s['codec']} "
+          f"{st['undistort']:.0f}, encode {st['encode']:.0f} fps; undistort "
+          f"{100 * s['undistort_share']:.0f}% of the wall time; threads: decoder "
+          f"{th['decoder']}{device}, encoder {th['encoder']}), {s['codec']} "
           f"{s['pix_fmt']}; copied: {', '.join(s['copied_streams']) or 'none'}")
     if s["corrupt_frames"]:
         print(f"skipped corrupt frames: {', '.join(s['corrupt_frames'])}", file=sys.stderr)
@@ -331,7 +334,9 @@ def _cmd_fit_pixels(args):
                          "writes that image undistorted")
     outs = _fit_outputs(args, [args.source])
     if is_video(args.source):
-        frames, taken = sample_frames(args.source, 5 if args.frames is None else args.frames)
+        from .video.probe import probe
+        frames, taken = sample_frames(args.source, 5 if args.frames is None else args.frames,
+                                      total=probe(args.source).frames)
         print(f"{args.source}: {len(frames)} frames ({', '.join(map(str, taken))})")
     else:
         if args.frames is not None:
