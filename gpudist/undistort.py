@@ -122,9 +122,9 @@ class Undistorter(Engine):
         >>> for out in u.frames(video_reader):      # doctest: +SKIP
         ...     writer.write(out)
 
-        See :func:`gpudist.video.stream.undistort_frames`.
+        See :func:`gpudist.video.stages.undistort_frames`.
         """
-        from .video.stream import undistort_frames
+        from .video.stages import undistort_frames
         if (isinstance(frames, np.ndarray) and frames.ndim < 3) or isinstance(
                 frames, (str, bytes)) or not hasattr(frames, "__iter__"):
             what = f"an array of shape {frames.shape}" if isinstance(frames, np.ndarray) \
