@@ -1,11 +1,12 @@
 """``gpudist <verb>``: a thin command line over the library (parse, call, print)."""
 import argparse
+import os
 import sys
 from pathlib import Path
 
 from . import __version__
-from .cli_rules import (EXIT_BAD_INPUT, EXIT_HELP, EXIT_INTERRUPTED, EXIT_OK, EXIT_UNDETERMINED,
-                        Outputs, interruptible, translate)
+from .cli_rules import (EXIT_BAD_INPUT, EXIT_FILES_FAILED, EXIT_HELP, EXIT_INTERRUPTED, EXIT_OK,
+                        EXIT_UNDETERMINED, Outputs, interruptible, translate)
 from .errors import GpudistError
 
 _OVERWRITE_HELP = "replace existing output files (an input is never written)"
@@ -43,11 +44,14 @@ def _fill_arg(text):
 
 
 def _add_undistort(sub):
-    p = sub.add_parser("undistort", help="undistort an image or a video (every frame, every "
+    p = sub.add_parser("undistort", help="undistort images and videos (every frame, every "
                        "stream kept)", description="Undistort INPUT (an image or a video, "
                        "decided by probing the file) through MODEL into OUTPUT. Videos keep "
-                       "every frame with its timestamp; audio and subtitles are copied.")
-    p.add_argument("input", metavar="INPUT")
+                       "every frame with its timestamp; audio and subtitles are copied. "
+                       "Several INPUTs (files, folders, glob patterns) go into the folder "
+                       "-o DIR/, each as DIR/<its name>, with DIR/manifest.jsonl; a second run "
+                       "skips the files already done.")
+    p.add_argument("input", metavar="INPUT", nargs="+")
     p.add_argument("--model", "-m", metavar="MODEL.json",
                    help="a model saved as JSON (RadialModel, CameraModel, FisheyeModel, "
                    "LensfunModel)")
@@ -74,6 +78,7 @@ def _add_undistort(sub):
     p.add_argument("--skip-corrupt", action="store_true",
                    help="go on past corrupt frames (they are reported)")
     p.add_argument("--quiet", "-q", action="store_true", help="no progress bar, no summary")
+    _add_batch_options(p)
     p.set_defaults(func=_cmd_undistort)
     return p
 
@@ -88,6 +93,28 @@ def _add_lens_options(p):
     p.add_argument("--focal", type=float, metavar="MM", help="focal length the lens was at")
     p.add_argument("--camera", metavar="TEXT", help="the camera body (its mount and crop "
                    "factor), e.g. \"Canon EOS 600D\"")
+
+
+def _add_batch_options(p):
+    """Several inputs into -o DIR/ (gpudist.batch): how many at once, and where."""
+    g = p.add_argument_group("several inputs (-o DIR/)")
+    g.add_argument("--jobs", "-j", type=int, metavar="N", help="files at once (default 1: "
+                   "in this process; more: a Dask LocalCluster of N workers when Dask is "
+                   "installed, else N processes)")
+    g.add_argument("--cluster", choices=("local", "processes"),
+                   help="run --jobs workers in a Dask LocalCluster or in plain processes")
+    g.add_argument("--scheduler", metavar="ADDRESS",
+                   help="run on an existing Dask cluster (e.g. tcp://host:8786); paths must "
+                   "be valid on its workers")
+
+
+def _is_batch(args):
+    """Several inputs, a folder or pattern, -o DIR/ or a batch option: the batch path."""
+    from glob import has_magic
+    src = Path(args.input[0])
+    return (len(args.input) > 1 or src.is_dir() or (not src.exists() and has_magic(str(src)))
+            or args.dst.endswith(("/", "\\")) or Path(args.dst).is_dir()
+            or any(v is not None for v in (args.jobs, args.cluster, args.scheduler)))
 
 
 def _undistort_model(args):
@@ -131,6 +158,9 @@ def _cmd_undistort(args):
         print("gpudist undistort: warning: --output is deprecated; use --framing",
               file=sys.stderr)
         args.framing = args.old_framing
+    if _is_batch(args):
+        return _cmd_undistort_batch(args)
+    args.input = args.input[0]
     inputs = [p for p in (args.input, args.model, args.profile) if p is not None]
     dst = Outputs(inputs, args.overwrite).claim(args.dst, "-o")
     model = _undistort_model(args)
@@ -165,6 +195,59 @@ def _print_undistort_summary(s):
           f"{s['pix_fmt']}; copied: {', '.join(s['copied_streams']) or 'none'}")
     if s["corrupt_frames"]:
         print(f"skipped corrupt frames: {', '.join(s['corrupt_frames'])}", file=sys.stderr)
+
+
+def _cmd_undistort_batch(args):
+    """``gpudist undistort IN... -o DIR/``: gpudist.batch, one line per file and a total."""
+    import time
+
+    from . import batch
+    if args.profile is not None or args.lens is not None or args.model is None:
+        raise ValueError("several inputs (-o DIR/): expected --model MODEL.json (--profile and "
+                         "--lens are taken for one input only)")
+    if args.jobs is not None and args.jobs < 1:
+        raise ValueError(f"--jobs: expected a number >= 1, got {args.jobs}")
+    jobs = args.jobs or ((os.cpu_count() or 1) if args.cluster else 1)
+    opts = dict(interpolation=args.interpolation, fill=args.fill, output=args.framing,
+                rescale_model=args.rescale_model, codec=args.codec, preset=args.preset,
+                crf=args.crf, bitrate=args.bitrate, pix_fmt=args.pix_fmt,
+                skip_corrupt=args.skip_corrupt, chroma_siting=args.chroma_siting)
+    t0 = time.perf_counter()
+    try:
+        with batch.open_client(jobs, args.scheduler, args.cluster) as client:
+            rows = batch.undistort_files(args.input, args.dst, args.model, client=client,
+                                         overwrite=args.overwrite, progress=not args.quiet,
+                                         on_row=None if args.quiet else _batch_row_line,
+                                         **opts)
+    except KeyboardInterrupt:
+        print("gpudist undistort: interrupted; the files finished are complete and listed in "
+              "manifest.jsonl (a second run resumes)", file=sys.stderr)
+        return EXIT_INTERRUPTED
+    failed = [r for r in rows if r["status"] == batch.FAILED]
+    if not args.quiet:
+        _print_batch_total(rows, time.perf_counter() - t0, Path(args.dst) / batch.MANIFEST)
+    if failed:
+        print(f"gpudist undistort: {len(failed)} of {len(rows)} files failed (see "
+              f"{Path(args.dst) / batch.MANIFEST})", file=sys.stderr)
+        return EXIT_FILES_FAILED
+    return EXIT_OK
+
+
+def _batch_row_line(row):
+    if row["status"] == "failed":
+        return f"{row['input']}: FAILED: {translate(row['error'])}"
+    if row["status"] == "skipped":
+        return f"{row['input']}: skipped ({row['output']} is complete)"
+    return (f"{row['input']} -> {row['output']}: {row['kind']}, {row['frames']} frame(s), "
+            f"{row['seconds']:.2f} s")
+
+
+def _print_batch_total(rows, seconds, manifest):
+    count = {k: sum(r["status"] == k for r in rows) for k in ("done", "skipped", "failed")}
+    frames = sum(r["frames"] for r in rows if r["status"] == "done")
+    print(f"{len(rows)} files: {count['done']} done, {count['skipped']} skipped, "
+          f"{count['failed']} failed; {frames} frames in {seconds:.2f} s "
+          f"({count['done'] / max(seconds, 1e-9):.2f} files/s); manifest {manifest}")
 
 
 def _number_arg(accept, expected):

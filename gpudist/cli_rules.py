@@ -12,9 +12,11 @@ from ._checks import as_output_path
 EXIT_OK = 0
 EXIT_BAD_INPUT = 2
 EXIT_UNDETERMINED = 3
+EXIT_FILES_FAILED = 4
 EXIT_INTERRUPTED = 130
 EXIT_HELP = ("exit status: 0 done; 2 bad input (the message says which); 3 the result is "
-             "undetermined (fit); 130 interrupted (Ctrl-C, SIGTERM, SIGHUP: nothing is left "
+             "undetermined (fit); 4 some files of a batch failed (undistort IN... -o DIR/: see "
+             "DIR/manifest.jsonl); 130 interrupted (Ctrl-C, SIGTERM, SIGHUP: nothing is left "
              "behind)")
 
 
