@@ -21,6 +21,10 @@ def worker_env(jobs):
     return {"POCL_CPU_MAX_CU_NUM": threads, "POCL_MAX_PTHREAD_COUNT": threads}
 
 
+def _set_env(env):
+    os.environ.update(env)
+
+
 def default_cluster(jobs):
     """``None`` (this process) for one job; for more, a ``LocalCluster`` when Dask's
     distributed is installed (a lost worker's file is retried), else a process pool."""
@@ -45,7 +49,7 @@ def open_client(jobs=1, scheduler=None, cluster=None):
     elif kind == "processes":
         with concurrent.futures.ProcessPoolExecutor(
                 jobs, mp_context=multiprocessing.get_context("spawn"),
-                initializer=os.environ.update, initargs=(worker_env(jobs),)) as pool:
+                initializer=_set_env, initargs=(worker_env(jobs),)) as pool:
             yield pool
     else:
         from .._optional import require

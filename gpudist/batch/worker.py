@@ -2,6 +2,7 @@
 Undistorter per (model, size, settings) kept by the process, returning the file's manifest row
 (an error becomes a failed row; only the loss of the process itself escapes)."""
 import json
+import numbers
 import os
 import socket
 import threading
@@ -37,6 +38,8 @@ class MapCache:
 
     def __call__(self, model, size, **kwargs):
         desc = model.to_dict() if hasattr(model, "to_dict") else id(model)
+        if isinstance(kwargs.get("fill"), numbers.Real):     # 0 and (0.0,) fill alike
+            kwargs["fill"] = (float(kwargs["fill"]),)
         key = json.dumps([type(model).__name__, desc, list(size), sorted(kwargs.items())],
                          default=_plain)
         with self._lock:
