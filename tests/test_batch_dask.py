@@ -1,0 +1,58 @@
+"""A batch of real photos and clips on a two-worker Dask LocalCluster, one worker killed in the
+middle of a clip: no partial output is left, the scheduler runs the clip again on a live
+worker, and every file ends done in the manifest."""
+import functools
+import json
+import os
+import signal
+
+import pytest
+
+distributed = pytest.importorskip("distributed")
+
+from gpudist.batch import open_client, undistort_files  # noqa: E402
+from gpudist.models import RadialModel  # noqa: E402
+from gpudist.video import probe  # noqa: E402
+
+PHOTOS = ("left01.jpg", "left02.jpg", "right01.jpg")
+CLIPS = ("realshort.mp4", "carphone_pristine.mp4")
+
+
+def kill_first_attempt(marker, done):
+    """The frame callback of a clip: at its 10th frame, the first clip there (it makes
+    ``marker``) writes its process id and task key into it and kills its own worker."""
+    if done != 10:
+        return
+    try:
+        fd = os.open(marker, os.O_CREAT | os.O_EXCL | os.O_WRONLY)
+    except FileExistsError:
+        return
+    (task,) = distributed.get_worker().state.executing
+    os.write(fd, f"{os.getpid()} {task.key}".encode())
+    os.close(fd)
+    os.kill(os.getpid(), signal.SIGKILL)
+
+
+@pytest.mark.slow
+def test_worker_killed_mid_clip_is_retried_without_partial_output(shared_data, tmp_path):
+    files = [shared_data / "chessboard_opencv" / n for n in PHOTOS] + [
+        shared_data / "video" / n for n in CLIPS]
+    model = RadialModel((160, 120), [1.0, 0.0, 1e-6])
+    marker = tmp_path / "killed"
+    out = tmp_path / "out"
+    with open_client(jobs=2, cluster="local") as client:
+        assert len(client.scheduler_info()["workers"]) == 2
+        rows = undistort_files(files, out, model, client=client,
+                               callback=functools.partial(kill_first_attempt, str(marker)))
+    pid, key = marker.read_text().split()           # the kill happened, in a worker process
+    assert pid != str(os.getpid())
+    lost = rows[int(key.rsplit("-", 1)[1])]         # the file it was on, by its task index
+    assert lost["kind"] == "video" and not lost["worker"].endswith(f":{pid}")
+    assert [r["status"] for r in rows] == ["done"] * 5, [r["error"] for r in rows]
+    by_name = {os.path.basename(r["input"]): r for r in rows}
+    for name in CLIPS:                  # both clips reach frame 10: the first one there died
+        assert probe(out / name)["frames"] == by_name[name]["frames"]
+        assert by_name[name]["frames"] == probe(shared_data / "video" / name)["frames"]
+    assert sorted(p.name for p in out.iterdir()) == sorted(PHOTOS + CLIPS + ("manifest.jsonl",))
+    lines = (out / "manifest.jsonl").read_text().splitlines()
+    assert [json.loads(line)["status"] for line in lines] == ["done"] * 5
