@@ -78,13 +78,11 @@ class Manifest:
         return row
 
     def append(self, row):
-        """Record ``row`` now (one line, flushed to the disk)."""
+        """Record ``row`` now (one line, flushed: a killed run keeps it)."""
         self.rows[row["input"]] = row
         with open(self.path, "a") as f:
             f.write("\n" * self._torn + json.dumps(row) + "\n")
             self._torn = False
-            f.flush()
-            os.fsync(f.fileno())
 
     def compact(self):
         """Rewrite the file atomically with one row per input (the latest)."""
