@@ -101,6 +101,9 @@ def _add_batch_options(p):
     g.add_argument("--jobs", "-j", type=int, metavar="N", help="files at once (default 1: "
                    "in this process; more: a Dask LocalCluster of N workers when Dask is "
                    "installed, else N processes)")
+    g.add_argument("--threads", type=int, default=2, metavar="T",
+                   help="files at once in this process or in each Dask worker (default 2: "
+                   "one is read and encoded while the device resamples another)")
     g.add_argument("--cluster", choices=("local", "processes"),
                    help="run --jobs workers in a Dask LocalCluster or in plain processes")
     g.add_argument("--scheduler", metavar="ADDRESS",
@@ -109,12 +112,18 @@ def _add_batch_options(p):
 
 
 def _is_batch(args):
-    """Several inputs, a folder or pattern, -o DIR/ or a batch option: the batch path."""
+    """Several inputs, a folder or pattern, or -o DIR/: the batch path; the batch options
+    are refused for one input into one file (today's path, unchanged)."""
     from glob import has_magic
     src = Path(args.input[0])
-    return (len(args.input) > 1 or src.is_dir() or (not src.exists() and has_magic(str(src)))
-            or args.dst.endswith(("/", "\\")) or Path(args.dst).is_dir()
-            or any(v is not None for v in (args.jobs, args.cluster, args.scheduler)))
+    batch = (len(args.input) > 1 or src.is_dir() or (not src.exists() and has_magic(str(src)))
+             or args.dst.endswith(("/", "\\")) or Path(args.dst).is_dir())
+    for flag, value in (("--jobs", args.jobs), ("--cluster", args.cluster),
+                        ("--scheduler", args.scheduler)):
+        if value is not None and not batch:
+            raise ValueError(f"{flag} goes with several inputs (or a folder) and -o DIR/; got "
+                             f"one input and the file -o {args.dst}")
+    return batch
 
 
 def _undistort_model(args):
@@ -205,8 +214,9 @@ def _cmd_undistort_batch(args):
     if args.profile is not None or args.lens is not None or args.model is None:
         raise ValueError("several inputs (-o DIR/): expected --model MODEL.json (--profile and "
                          "--lens are taken for one input only)")
-    if args.jobs is not None and args.jobs < 1:
-        raise ValueError(f"--jobs: expected a number >= 1, got {args.jobs}")
+    for flag, value in (("--jobs", args.jobs), ("--threads", args.threads)):
+        if value is not None and value < 1:
+            raise ValueError(f"{flag}: expected a number >= 1, got {value}")
     jobs = args.jobs or ((os.cpu_count() or 1) if args.cluster else 1)
     opts = dict(interpolation=args.interpolation, fill=args.fill, output=args.framing,
                 rescale_model=args.rescale_model, codec=args.codec, preset=args.preset,
@@ -214,9 +224,10 @@ def _cmd_undistort_batch(args):
                 skip_corrupt=args.skip_corrupt, chroma_siting=args.chroma_siting)
     t0 = time.perf_counter()
     try:
-        with batch.open_client(jobs, args.scheduler, args.cluster) as client:
+        with batch.open_client(jobs, args.scheduler, args.cluster, args.threads) as client:
             rows = batch.undistort_files(args.input, args.dst, args.model, client=client,
                                          overwrite=args.overwrite, progress=not args.quiet,
+                                         threads=args.threads,
                                          on_row=None if args.quiet else _batch_row_line,
                                          **opts)
     except KeyboardInterrupt:

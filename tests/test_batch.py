@@ -114,6 +114,24 @@ def test_only_a_vouched_output_is_skipped(rendered, tmp_path):
                                                  interpolation="nearest")] == ["skipped"] * 3
 
 
+def test_an_interrupted_batch_resumes(rendered, tmp_path):
+    src, out, model = rendered / "src", tmp_path / "out", rendered / "model.json"
+
+    def interrupt(done):
+        if done == 5:
+            raise KeyboardInterrupt
+    with pytest.raises(KeyboardInterrupt):
+        undistort_files([src], out, model, callback=interrupt, threads=2)
+    rows = {r["input"].rsplit("/", 1)[1]: r for r in _rows(out)}
+    assert "clip.mp4" not in rows and all(r["status"] == "done" for r in rows.values())
+    left = sorted(p.name for p in out.iterdir())
+    assert left == sorted(list(rows) + ["manifest.jsonl"])     # nothing half-written
+    again = undistort_files([src], out, model)
+    assert {r["input"].rsplit("/", 1)[1]: r["status"] for r in again} == {
+        n: ("skipped" if n in rows else "done") for n in
+        ("a.png", "b.png", "c.tif", "clip.mp4", "d.png", "e.jpg")}
+
+
 def test_inputs_are_never_written_and_names_do_not_collide(rendered, tmp_path, capsys):
     src, model = rendered / "src", str(rendered / "model.json")
     other = tmp_path / "other"
@@ -143,6 +161,9 @@ def test_one_input_into_a_folder(rendered, tmp_path, capsys):
                str(rendered / "model.json"), "-o", f"{tmp_path}/", "-q"])
     assert rc == EXIT_OK and capsys.readouterr().out == ""
     assert sorted(p.name for p in tmp_path.iterdir()) == ["d.png", "manifest.jsonl"]
+    rc = main(["undistort", str(rendered / "src" / "d.png"), "-m",
+               str(rendered / "model.json"), "-o", str(tmp_path / "e.png"), "--jobs", "2"])
+    assert rc == EXIT_BAD_INPUT and "--jobs goes with several inputs" in capsys.readouterr().err
 
 
 @pytest.mark.slow

@@ -1,6 +1,7 @@
 """A batch of real photos and clips on a two-worker Dask LocalCluster, one worker killed in the
 middle of a clip: no partial output is left, the scheduler runs the clip again on a live
-worker, and every file ends done in the manifest."""
+worker, every file ends done in the manifest but a corrupt one, whose error comes back in its
+row; then the command line on the same cluster by its address (--scheduler)."""
 import functools
 import json
 import os
@@ -11,6 +12,8 @@ import pytest
 distributed = pytest.importorskip("distributed")
 
 from gpudist.batch import open_client, undistort_files  # noqa: E402
+from gpudist.cli import main  # noqa: E402
+from gpudist.cli_rules import EXIT_OK  # noqa: E402
 from gpudist.models import RadialModel  # noqa: E402
 from gpudist.video import probe  # noqa: E402
 
@@ -27,16 +30,17 @@ def kill_first_attempt(marker, done):
         fd = os.open(marker, os.O_CREAT | os.O_EXCL | os.O_WRONLY)
     except FileExistsError:
         return
-    (task,) = distributed.get_worker().state.executing
-    os.write(fd, f"{os.getpid()} {task.key}".encode())
+    from distributed.worker import thread_state          # the key of this thread's task
+    os.write(fd, f"{os.getpid()} {thread_state.key}".encode())
     os.close(fd)
     os.kill(os.getpid(), signal.SIGKILL)
 
 
 @pytest.mark.slow
 def test_worker_killed_mid_clip_is_retried_without_partial_output(shared_data, tmp_path):
+    (tmp_path / "bad.jpg").write_bytes(b"\xff\xd8\xff not a photo")
     files = [shared_data / "chessboard_opencv" / n for n in PHOTOS] + [
-        shared_data / "video" / n for n in CLIPS]
+        shared_data / "video" / n for n in CLIPS] + [tmp_path / "bad.jpg"]
     model = RadialModel((160, 120), [1.0, 0.0, 1e-6])
     marker = tmp_path / "killed"
     out = tmp_path / "out"
@@ -44,15 +48,21 @@ def test_worker_killed_mid_clip_is_retried_without_partial_output(shared_data, t
         assert len(client.scheduler_info()["workers"]) == 2
         rows = undistort_files(files, out, model, client=client,
                                callback=functools.partial(kill_first_attempt, str(marker)))
+        model.save(tmp_path / "model.json")
+        rc = main(["undistort", str(files[0]), str(files[1]), "-m", str(tmp_path / "model.json"),
+                   "-o", str(tmp_path / "cli"), "--scheduler", client.scheduler.address, "-q"])
+        assert rc == EXIT_OK and sorted(p.name for p in (tmp_path / "cli").iterdir()) == \
+            sorted([PHOTOS[0], PHOTOS[1], "manifest.jsonl"])
     pid, key = marker.read_text().split()           # the kill happened, in a worker process
     assert pid != str(os.getpid())
     lost = rows[int(key.rsplit("-", 1)[1])]         # the file it was on, by its task index
     assert lost["kind"] == "video" and not lost["worker"].endswith(f":{pid}")
-    assert [r["status"] for r in rows] == ["done"] * 5, [r["error"] for r in rows]
+    assert [r["status"] for r in rows] == ["done"] * 5 + ["failed"], [r["error"] for r in rows]
+    assert rows[5]["error"].startswith("ValueError: ") and "bad.jpg" in rows[5]["error"]
     by_name = {os.path.basename(r["input"]): r for r in rows}
     for name in CLIPS:                  # both clips reach frame 10: the first one there died
         assert probe(out / name)["frames"] == by_name[name]["frames"]
         assert by_name[name]["frames"] == probe(shared_data / "video" / name)["frames"]
     assert sorted(p.name for p in out.iterdir()) == sorted(PHOTOS + CLIPS + ("manifest.jsonl",))
     lines = (out / "manifest.jsonl").read_text().splitlines()
-    assert [json.loads(line)["status"] for line in lines] == ["done"] * 5
+    assert [json.loads(line)["status"] for line in lines] == ["done"] * 5 + ["failed"]

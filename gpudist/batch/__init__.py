@@ -33,7 +33,7 @@ def _earlier_row(manifest, src, dst, key, overwrite):
 
 
 def undistort_files(files, out_dir, model, client=None, *, overwrite=False, progress=False,
-                    on_row=None, **options):
+                    on_row=None, threads=2, **options):
     """Undistort many images and videos into the folder ``out_dir`` (each as
     ``out_dir/<its name>``), one map per (model, size) per process; returns the manifest rows.
 
@@ -56,6 +56,9 @@ def undistort_files(files, out_dir, model, client=None, *, overwrite=False, prog
         workers (paths must be valid there); a worker lost mid-file leaves no output and the
         scheduler runs the file again. An executor (a process pool): one task per file, no
         retry. See :func:`open_client`.
+    threads : int
+        With no client: files at once in this process (one is read and encoded while the
+        device resamples another).
     overwrite : bool
         Replace existing outputs (and run every file again). Without it an output that an
         earlier row of the manifest vouches for (same input, settings, size and time) is
@@ -106,12 +109,12 @@ def undistort_files(files, out_dir, model, client=None, *, overwrite=False, prog
                 finish(i, row)
         options = dict(options, overwrite=overwrite)
         if client is None:
-            run_here(tasks, model, options, finish, bar)
+            run_here(tasks, model, options, finish, bar, threads)
         elif isinstance(client, concurrent.futures.Executor):
             run_pool(client, tasks, model, options, finish)
         else:
             run_dask(client, tasks, model, options, finish, bar)
     finally:
         bar.close()
-        manifest.compact()
+        manifest.compact(inputs)
     return [rows[i] for i in sorted(rows)]

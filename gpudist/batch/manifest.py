@@ -84,6 +84,10 @@ class Manifest:
             f.write("\n" * self._torn + json.dumps(row) + "\n")
             self._torn = False
 
-    def compact(self):
-        """Rewrite the file atomically with one row per input (the latest)."""
-        write_text(self.path, "".join(json.dumps(r) + "\n" for r in self.rows.values()))
+    def compact(self, order=()):
+        """Rewrite the file atomically with one row per input (the latest): the inputs of
+        ``order`` first, in that order, then those of earlier runs."""
+        first = [str(i) for i in order if str(i) in self.rows]
+        taken = set(first)
+        rest = [i for i in self.rows if i not in taken]
+        write_text(self.path, "".join(json.dumps(self.rows[i]) + "\n" for i in first + rest))

@@ -4,6 +4,7 @@ per file and hands every row to ``finish`` as it comes."""
 import concurrent.futures
 import multiprocessing
 import os
+import threading
 from contextlib import contextmanager
 
 from .._optional import optional
@@ -34,10 +35,10 @@ def default_cluster(jobs):
 
 
 @contextmanager
-def open_client(jobs=1, scheduler=None, cluster=None):
+def open_client(jobs=1, scheduler=None, cluster=None, threads=2):
     """The ``client`` :func:`gpudist.batch.undistort_files` takes: None, a Dask Client (of
-    ``scheduler``'s cluster, or of a LocalCluster of ``jobs`` one-thread workers) or a
-    process pool of ``jobs`` processes; closed on leaving."""
+    ``scheduler``'s cluster, or of a LocalCluster of ``jobs`` workers of ``threads`` threads)
+    or a process pool of ``jobs`` processes (one file at a time each); closed on leaving."""
     if scheduler is not None and cluster is not None:
         raise ValueError(f"expected a scheduler or a cluster, got both ({scheduler!r}, "
                          f"{cluster!r})")
@@ -58,7 +59,7 @@ def open_client(jobs=1, scheduler=None, cluster=None):
             with distributed.Client(scheduler) as client:
                 yield client
             return
-        with distributed.LocalCluster(n_workers=jobs, threads_per_worker=1, processes=True,
+        with distributed.LocalCluster(n_workers=jobs, threads_per_worker=threads, processes=True,
                                       dashboard_address=None, env=worker_env(jobs)) as lc, \
                 distributed.Client(lc) as client:
             yield client
@@ -73,10 +74,34 @@ def _task_error(src, dst, exc):
     return make_row(src, dst, FAILED, error=f"{name}: {exc}")
 
 
-def run_here(tasks, model, options, finish, progress):
-    for i, src, dst in tasks:
-        finish(i, run_file(src, dst, model, options,
-                           report=lambda n, s=str(src): progress.frames(s, n)))
+def run_here(tasks, model, options, finish, progress, threads=1):
+    """In this process, ``threads`` files at once (one is read and encoded while the device
+    resamples another). On an interrupt the files in flight stop (a video at its next frame,
+    leaving nothing), the rows of those that ended are recorded, and it is raised again."""
+    stop = threading.Event()
+
+    def one(src, dst):
+        def report(done):
+            if stop.is_set():
+                raise KeyboardInterrupt
+            progress.frames(str(src), done)
+        return run_file(src, dst, model, options, report=report)
+
+    recorded = set()
+    with concurrent.futures.ThreadPoolExecutor(max(1, threads)) as ex:
+        futures = {ex.submit(one, src, dst): i for i, src, dst in tasks}
+        try:
+            for f in concurrent.futures.as_completed(futures):
+                finish(futures[f], f.result())
+                recorded.add(f)
+        except BaseException:
+            stop.set()
+            for f in futures:
+                f.cancel()
+            for f in futures:
+                if f not in recorded and not f.cancelled() and f.exception() is None:
+                    finish(futures[f], f.result())
+            raise
 
 
 def run_pool(pool, tasks, model, options, finish):

@@ -15,7 +15,7 @@ from . import single
 from .manifest import DONE, FAILED, make_row, stamp
 
 #: Undistorters a process keeps (each holds its map on the device, 8-16 bytes a pixel)
-CACHE_SIZE = 8
+CACHE_SIZE = 4
 #: Dask event topic of the frame counts of files in flight: (input, frames so far)
 FRAMES_TOPIC = "gpudist-batch-frames"
 
@@ -42,13 +42,12 @@ class MapCache:
             kwargs["fill"] = (float(kwargs["fill"]),)
         key = json.dumps([type(model).__name__, desc, list(size), sorted(kwargs.items())],
                          default=_plain)
-        with self._lock:
+        with self._lock:                  # built under the lock: two threads build it once
             u = self._kept.get(key)
             if u is not None:
                 self._kept.move_to_end(key)
                 return u
-        u = Undistorter(model, size, **kwargs)
-        with self._lock:
+            u = Undistorter(model, size, **kwargs)
             self._kept[key] = u
             self.built += 1
             while len(self._kept) > self.size:
@@ -99,7 +98,7 @@ def _frame_hook(callback, report):
 def run_file(src, dst, model, options, report=None):
     """Undistort ``src`` into ``dst`` (:func:`gpudist.batch.single.undistort_file` with
     ``options``); returns its manifest row (done, or failed with the error). ``report`` is
-    called with the frames done so far."""
+    called with a video's frames done so far (an exception from it aborts the file)."""
     t0 = time.perf_counter()
     opts = dict(options, progress=False)
     opts["callback"] = _frame_hook(opts.pop("callback", None), report)
@@ -110,8 +109,6 @@ def run_file(src, dst, model, options, report=None):
     except Exception as exc:  # noqa: BLE001 -- any error of one file is its row, not the batch's
         return make_row(src, dst, FAILED, error=f"{type(exc).__name__}: {exc}",
                         seconds=time.perf_counter() - t0, **where)
-    if report is not None:
-        report(s["frames"])
     row = make_row(src, dst, DONE, kind=s["kind"], frames=s["frames"],
                    seconds=time.perf_counter() - t0, warnings=list(s.get("warnings", ())),
                    **where)
