@@ -63,15 +63,19 @@ def sweep_stale(path):
     before their clean-up); returns the removed paths."""
     path = Path(path)
     removed = []
+    prefix = f".{path.stem}.gpudist-"
     try:
-        entries = list(path.parent.iterdir())
+        # names only, filtered by their prefix before the pattern: a folder of ten thousand
+        # outputs (a batch) costs one listing per output, not ten thousand Paths and matches
+        names = [n for n in os.listdir(path.parent) if n.startswith(prefix)]
     except OSError:
         return removed
-    for entry in entries:
-        m = _TEMP_RE.match(entry.name)
+    for name in names:
+        m = _TEMP_RE.match(name)
         if m is None or m["stem"] != path.stem or m["suffix"] != path.suffix:
             continue
         if not _pid_alive(int(m["pid"])):
+            entry = path.parent / name
             try:
                 entry.unlink()
                 removed.append(entry)

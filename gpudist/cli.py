@@ -101,7 +101,7 @@ def _add_batch_options(p):
     g.add_argument("--jobs", "-j", type=int, metavar="N", help="files at once (default 1: "
                    "in this process; more: a Dask LocalCluster of N workers when Dask is "
                    "installed, else N processes)")
-    g.add_argument("--threads", type=int, default=2, metavar="T",
+    g.add_argument("--threads", type=int, metavar="T",
                    help="files at once in this process or in each Dask worker (default 2: "
                    "one is read and encoded while the device resamples another)")
     g.add_argument("--cluster", choices=("local", "processes"),
@@ -118,8 +118,8 @@ def _is_batch(args):
     src = Path(args.input[0])
     batch = (len(args.input) > 1 or src.is_dir() or (not src.exists() and has_magic(str(src)))
              or args.dst.endswith(("/", "\\")) or Path(args.dst).is_dir())
-    for flag, value in (("--jobs", args.jobs), ("--cluster", args.cluster),
-                        ("--scheduler", args.scheduler)):
+    for flag, value in (("--jobs", args.jobs), ("--threads", args.threads),
+                        ("--cluster", args.cluster), ("--scheduler", args.scheduler)):
         if value is not None and not batch:
             raise ValueError(f"{flag} goes with several inputs (or a folder) and -o DIR/; got "
                              f"one input and the file -o {args.dst}")
@@ -218,16 +218,17 @@ def _cmd_undistort_batch(args):
         if value is not None and value < 1:
             raise ValueError(f"{flag}: expected a number >= 1, got {value}")
     jobs = args.jobs or ((os.cpu_count() or 1) if args.cluster else 1)
+    threads = args.threads or 2
     opts = dict(interpolation=args.interpolation, fill=args.fill, output=args.framing,
                 rescale_model=args.rescale_model, codec=args.codec, preset=args.preset,
                 crf=args.crf, bitrate=args.bitrate, pix_fmt=args.pix_fmt,
                 skip_corrupt=args.skip_corrupt, chroma_siting=args.chroma_siting)
     t0 = time.perf_counter()
     try:
-        with batch.open_client(jobs, args.scheduler, args.cluster, args.threads) as client:
+        with batch.open_client(jobs, args.scheduler, args.cluster, threads) as client:
             rows = batch.undistort_files(args.input, args.dst, args.model, client=client,
                                          overwrite=args.overwrite, progress=not args.quiet,
-                                         threads=args.threads,
+                                         threads=threads,
                                          on_row=None if args.quiet else _batch_row_line,
                                          **opts)
     except KeyboardInterrupt:
@@ -249,8 +250,9 @@ def _batch_row_line(row):
         return f"{row['input']}: FAILED: {translate(row['error'])}"
     if row["status"] == "skipped":
         return f"{row['input']}: skipped ({row['output']} is complete)"
+    warned = "".join(f"; warning: {translate(w)}" for w in row.get("warnings", ()))
     return (f"{row['input']} -> {row['output']}: {row['kind']}, {row['frames']} frame(s), "
-            f"{row['seconds']:.2f} s")
+            f"{row['seconds']:.2f} s{warned}")
 
 
 def _print_batch_total(rows, seconds, manifest):

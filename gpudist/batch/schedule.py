@@ -7,7 +7,7 @@ import os
 import threading
 from contextlib import contextmanager
 
-from .._optional import optional
+from .._optional import optional, require
 from .manifest import FAILED, make_row
 from .worker import FRAMES_TOPIC, dask_task, run_file
 
@@ -53,7 +53,6 @@ def open_client(jobs=1, scheduler=None, cluster=None, threads=2):
                 initializer=_set_env, initargs=(worker_env(jobs),)) as pool:
             yield pool
     else:
-        from .._optional import require
         distributed = require("distributed", "a batch on Dask")
         if kind == "scheduler":
             with distributed.Client(scheduler) as client:
