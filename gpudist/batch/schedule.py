@@ -58,8 +58,13 @@ def open_client(jobs=1, scheduler=None, cluster=None, threads=2):
             with distributed.Client(scheduler) as client:
                 yield client
             return
-        with distributed.LocalCluster(n_workers=jobs, threads_per_worker=threads, processes=True,
-                                      dashboard_address=None, env=worker_env(jobs)) as lc, \
+        import dask
+        # the workers' statistical profiler (a stack sample every 10 ms) halved the files/s
+        # of a batch of small photos (bench/bench_batch.py): off
+        with dask.config.set({"distributed.worker.profile.enabled": False}), \
+                distributed.LocalCluster(n_workers=jobs, threads_per_worker=threads,
+                                         processes=True, dashboard_address=None,
+                                         env=worker_env(jobs)) as lc, \
                 distributed.Client(lc) as client:
             yield client
 
