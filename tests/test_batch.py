@@ -1,8 +1,10 @@
 """Many files into one folder (gpudist.batch, ``gpudist undistort IN... -o DIR/``): outputs
 equal to the single-file path, one map per (model, size), the manifest, resume, exit status,
 collisions and the output rules. Dask runs are in test_batch_dask.py."""
+import importlib.util
 import json
 import shutil
+import sys
 
 import numpy as np
 import pytest
@@ -174,3 +176,18 @@ def test_process_pool_without_dask(rendered, tmp_path, capsys):
     rows = _rows(tmp_path / "out")
     assert [r["status"] for r in rows] == ["done"] * 6
     assert len({r["worker"] for r in rows}) == 2                 # both processes took files
+
+
+def test_jobs_default_to_a_local_cluster_or_processes_without_dask(monkeypatch):
+    from gpudist.batch import default_cluster, open_client
+    assert default_cluster(1) is None
+    has_dask = importlib.util.find_spec("distributed") is not None
+    assert default_cluster(2) == ("local" if has_dask else "processes")
+    monkeypatch.setitem(sys.modules, "distributed", None)
+    assert default_cluster(2) == "processes"
+    with pytest.raises(ValueError, match="expected a scheduler or a cluster, got both"):
+        with open_client(2, scheduler="tcp://h:8786", cluster="local"):
+            pass
+    with pytest.raises(ValueError, match="cluster: expected one of local, processes"):
+        with open_client(2, cluster="slurm"):
+            pass
