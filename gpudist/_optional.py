@@ -10,7 +10,7 @@ EXTRAS = {
     "av": ("PyAV", "video"),
     "tqdm": ("tqdm", "video"),
     "lensfunpy": ("lensfunpy", "lensfun"),
-    "distributed": ("Dask (dask.distributed)", "batch"),
+    "distributed": ("Dask's distributed", "batch"),
 }
 
 
