@@ -10,6 +10,7 @@ EXTRAS = {
     "av": ("PyAV", "video"),
     "tqdm": ("tqdm", "video"),
     "lensfunpy": ("lensfunpy", "lensfun"),
+    "distributed": ("Dask's distributed", "batch"),
 }
 
 
