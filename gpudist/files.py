@@ -72,12 +72,15 @@ def check_paths(src, dst, overwrite):
 
 
 def undistort_image(src, dst, model, *, interpolation="linear", fill=0, output="same",
-                    overwrite=False, rescale_model=False, device=None, **_ignored):
+                    overwrite=False, rescale_model=False, device=None, undistorters=None,
+                    **_ignored):
     """Undistort the image file ``src`` into ``dst`` (format by extension); returns a summary
     dict (``frames`` = 1, ``size``, ``dtype``, ``channels``, ``seconds``).
 
     ``fill`` is an RGB colour (or a grey level) on the image's scale (0..255, 0..65535).
-    Encoder options of the video path are ignored for images.
+    Encoder options of the video path are ignored for images. ``undistorters``, called as
+    :class:`~gpudist.Undistorter` is, returns the Undistorter to use (a cache of maps, as the
+    batch keeps); None: a new one.
     """
     import time
     t0 = time.perf_counter()
@@ -99,8 +102,8 @@ def undistort_image(src, dst, model, *, interpolation="linear", fill=0, output="
         fills = np.concatenate([fills[2::-1], fills[3:]])
     if channels == 4 and fills.size == 3:
         fills = np.append(fills, np.iinfo(img.dtype).max if img.dtype.kind == "u" else 1.0)
-    u = Undistorter(model, (w, h), interpolation=interpolation, fill=tuple(fills),
-                    output=output, device=device)
+    u = (undistorters or Undistorter)(model, (w, h), interpolation=interpolation,
+                                      fill=tuple(fills), output=output, device=device)
     write_image(dst, u(img), overwrite=overwrite)
     return {"input": str(src), "output": str(dst), "frames": 1, "size": tuple(u.out_size),
             "dtype": str(img.dtype), "channels": channels,

@@ -8,7 +8,6 @@ import socket
 import threading
 import time
 from collections import OrderedDict
-from contextlib import contextmanager
 
 from ..undistort import Undistorter
 from . import single
@@ -57,28 +56,6 @@ class MapCache:
 
 #: this process's cache (kept between files, and between tasks of a Dask worker)
 CACHE = MapCache()
-_users = {"count": 0, "saved": ()}
-_users_lock = threading.Lock()
-
-
-@contextmanager
-def reusing_maps():
-    """Within: the single-file functions get their Undistorter from :data:`CACHE` (nested and
-    concurrent uses share it; the original class is back when the last one leaves)."""
-    with _users_lock:
-        if _users["count"] == 0:
-            _users["saved"] = tuple(m.Undistorter for m in single.UNDISTORTER_USERS)
-            for m in single.UNDISTORTER_USERS:
-                m.Undistorter = CACHE
-        _users["count"] += 1
-    try:
-        yield CACHE
-    finally:
-        with _users_lock:
-            _users["count"] -= 1
-            if _users["count"] == 0:
-                for m, cls in zip(single.UNDISTORTER_USERS, _users["saved"]):
-                    m.Undistorter = cls
 
 
 def _frame_hook(callback, report):
@@ -104,8 +81,7 @@ def run_file(src, dst, model, options, report=None):
     opts["callback"] = _frame_hook(opts.pop("callback", None), report)
     where = {"worker": f"{socket.gethostname()}:{os.getpid()}"}
     try:
-        with reusing_maps():
-            s = single.undistort_file(src, dst, model, **opts)
+        s = single.undistort_file(src, dst, model, undistorters=CACHE, **opts)
     except Exception as exc:  # noqa: BLE001 -- any error of one file is its row, not the batch's
         return make_row(src, dst, FAILED, error=f"{type(exc).__name__}: {exc}",
                         seconds=time.perf_counter() - t0, **where)

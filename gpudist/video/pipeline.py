@@ -29,7 +29,7 @@ def undistort_video(src, dst, model, *, codec=None, preset=None, crf=None, bitra
                     pix_fmt=None, interpolation="linear", fill=0, output="same",
                     overwrite=False, rescale_model=False, skip_corrupt=False, progress=False,
                     chroma_siting=None, device=None, slots=2, callback=None, threads=None,
-                    profile=False, info=None, **encoder_options):
+                    profile=False, info=None, undistorters=None, **encoder_options):
     """Undistort every frame of the video ``src`` into ``dst`` and return a summary.
 
     >>> s = undistort_video("in.mp4", "out.mp4", RadialModel((960, 540), [1, 0, 2e-8]),
@@ -79,6 +79,9 @@ def undistort_video(src, dst, model, *, codec=None, preset=None, crf=None, bitra
     info : MediaInfo or None
         What :func:`~gpudist.video.probe.probe` found in ``src``, when the caller has it
         (the file is not probed again).
+    undistorters : callable or None
+        Called as :class:`~gpudist.Undistorter` is, it returns the Undistorter to use (a
+        cache keeping one map per model and size, as the batch does); None: a new one.
     **encoder_options : str
         Further encoder options (FFmpeg AVOptions, e.g. ``tune="film"``).
 
@@ -121,7 +124,7 @@ def undistort_video(src, dst, model, *, codec=None, preset=None, crf=None, bitra
         vin = inp.streams.video[0]
         engine, dev = _plane_engine(av, vin.codec_context, model, dict(
             interpolation=interpolation, fill=fill, output=output, device=device),
-            chroma_siting, slots, profile)
+            chroma_siting, slots, profile, undistorters or Undistorter)
         enc = choose_encoder(av, vin.codec_context.name, vin.codec_context.pix_fmt,
                              vin.bit_rate, dst, codec=codec, preset=preset, crf=crf,
                              bit_rate=bit_rate, pix_fmt=pix_fmt, extra=encoder_options)
@@ -169,7 +172,8 @@ def _open_input(av, src, decoder_threads):
     return inp
 
 
-def _plane_engine(av, icc, model, undistorter_options, chroma_siting, slots, profile):
+def _plane_engine(av, icc, model, undistorter_options, chroma_siting, slots, profile,
+                  undistorters):
     """The PlaneEngine for the input's frames (its own pixel format when the engine holds it
     natively, else planar RGB of the same depth: the RGB path) and the OpenCL device."""
     w, h = icc.width, icc.height
@@ -179,7 +183,7 @@ def _plane_engine(av, icc, model, undistorter_options, chroma_siting, slots, pro
         bits = max((c.bits for c in desc.components), default=8)
         alpha = any(getattr(c, "is_alpha", False) for c in desc.components)
         eng_fmt = rgb_fallback(bits, alpha)
-    u = Undistorter(model, (w, h), **undistorter_options)
+    u = undistorters(model, (w, h), **undistorter_options)
     return PlaneEngine(u, eng_fmt, chroma_siting=chroma_siting, colorspace=icc.colorspace,
                        color_range=icc.color_range, slots=slots, profile=profile), u.device
 
