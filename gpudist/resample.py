@@ -42,8 +42,13 @@ def check_fill(fill):
 class FrameResampler(Engine):
     """Resample frames of the map's source size through a :class:`~gpudist.maps.DistortionMap`.
 
-    >>> r = FrameResampler(DistortionMap(model, (1920, 1080)), "linear")   # doctest: +SKIP
-    >>> out = r(frame)                      # (1080, 1920, 3) uint8 -> same shape and dtype
+    >>> import numpy as np
+    >>> from gpudist import RadialModel
+    >>> from gpudist.maps import DistortionMap
+    >>> dmap = DistortionMap(RadialModel((159.5, 119.5), [1, 0, 2e-6]), (320, 240))
+    >>> out = FrameResampler(dmap, "linear")(np.zeros((240, 320, 3), np.uint8))
+    >>> out.shape, out.dtype                # the frame's shape and dtype
+    ((240, 320, 3), dtype('uint8'))
 
     Parameters
     ----------

@@ -18,8 +18,12 @@ __all__ = ["Undistorter", "INTERPOLATIONS"]
 class Undistorter(Engine):
     """Undistort frames of one size through a distortion model, on an OpenCL device.
 
-    >>> u = Undistorter(RadialModel((960, 540), [1, 0, 2e-8]), size=(1920, 1080))  # doctest: +SKIP
-    >>> out = u(frame)                      # (1080, 1920, 3) uint8 -> same shape and dtype
+    >>> import numpy as np
+    >>> from gpudist import RadialModel
+    >>> u = Undistorter(RadialModel((159.5, 119.5), [1, 0, 2e-6]), size=(320, 240))
+    >>> out = u(np.zeros((240, 320, 3), np.uint8))
+    >>> out.shape, out.dtype                # the frame's shape and dtype
+    ((240, 320, 3), dtype('uint8'))
 
     Parameters
     ----------

@@ -164,8 +164,19 @@ def calibrate(object_points, image_points, image_size, distortion="k1k2p1p2k3", 
               fix_principal_point=False, fix_aspect_ratio=False, names=None, model="camera"):
     """Calibrate a camera from views of a planar target (seed note, Steps 1 and 2).
 
-    >>> res = calibrate(board, corners, image_size=(640, 480))     # doctest: +SKIP
-    >>> res.K, res.dist, res.rms, res.P[0]
+    Three views of a 9x6 board by a known camera give it back:
+
+    >>> import numpy as np
+    >>> from gpudist.models.rotations import rodrigues
+    >>> board = np.array([[x, y] for y in range(6) for x in range(9)], float) * 25.0
+    >>> cam = CameraModel([[800, 0, 319.5], [0, 800, 239.5], [0, 0, 1]], [-0.1, 0.05])
+    >>> poses = [((0.3, 0, 0), (-100, -60, 600)), ((0, 0.3, 0.1), (-100, -60, 650)),
+    ...          ((-0.2, -0.25, 0), (-100, -60, 550))]
+    >>> views = [cam.project(np.column_stack([board, np.zeros(54)]), rodrigues(r), t)
+    ...          for r, t in poses]
+    >>> res = calibrate(board, views, image_size=(640, 480), distortion="k1k2")
+    >>> np.round(res.K, 3).tolist(), np.round(res.dist[:2], 4).tolist(), res.rms < 1e-6
+    ([[800.0, 0.0, 319.5], [0.0, 800.0, 239.5], [0.0, 0.0, 1.0]], [-0.1, 0.05], True)
 
     Parameters
     ----------

@@ -33,8 +33,10 @@ def check_frame_size(size, name):
 class DistortionMap(Engine):
     """The map of ``model`` over an output grid, built once on the device at construction.
 
-    >>> m = DistortionMap(RadialModel((960, 540), [1, 0, 2e-8]), size=(1920, 1080))  # doctest: +SKIP
-    >>> m.host().shape                      # (1080, 1920, 2) float32, (x_src, y_src)
+    >>> from gpudist import RadialModel
+    >>> m = DistortionMap(RadialModel((159.5, 119.5), [1, 0, 2e-6]), size=(320, 240))
+    >>> m.host().shape, m.host().dtype      # map[y, x] = (x_src, y_src)
+    ((240, 320, 2), dtype('float32'))
 
     Parameters
     ----------

@@ -41,9 +41,13 @@ class _Geometry:
 class PlaneEngine(Engine):
     """Plane-wise resampling of video frames of one pixel format through a distortion map.
 
-    >>> u = Undistorter(model, size=(1920, 1080))               # doctest: +SKIP
+    >>> import av
+    >>> from gpudist import RadialModel, Undistorter
+    >>> u = Undistorter(RadialModel((159.5, 119.5), [1, 0, 2e-6]), size=(320, 240))
     >>> eng = PlaneEngine(u, "yuv420p")
-    >>> out = eng(frame)            # av.VideoFrame -> av.VideoFrame, same format and size
+    >>> out = eng(av.VideoFrame(320, 240, "yuv420p"))
+    >>> out.format.name, out.width, out.height          # the frame's format and size
+    ('yuv420p', 320, 240)
 
     Parameters
     ----------
