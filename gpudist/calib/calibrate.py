@@ -160,6 +160,37 @@ def _projection_matrices(problem, planar, imgs, camera, Rs, tvecs):
     return Ps, p_rms, compare_up_to_scale_many(Ps, Q)
 
 
+def _planar_views(object_points, image_points, names):
+    """The views as (planar target points (N_i, 2), image points (N_i, 2), names), checked:
+    at least MIN_VIEWS views of MIN_POINTS points, as many of each, Z = 0."""
+    names = None if names is None else [str(n) for n in names]
+    imgs = _view_arrays(image_points, "image_points", 2, names)
+    n_views = len(imgs)
+    if names is not None and len(names) != n_views:
+        raise ValueError(f"names: expected {n_views} names (one per view), got {len(names)}")
+    names = names or [f"view {i}" for i in range(n_views)]
+    if n_views < MIN_VIEWS:
+        raise ValueError(f"image_points: expected at least {MIN_VIEWS} views, got {n_views}")
+    objs = _view_arrays(object_points, "object_points", 3, names, n_views)
+    if len(objs) != n_views:
+        raise ValueError(f"object_points: expected {n_views} views (as image_points), got "
+                         f"{len(objs)}")
+    planar = []
+    for name, o, m in zip(names, objs, imgs):
+        if len(o) != len(m):
+            raise ValueError(f"{name}: expected as many image points as object points "
+                             f"({len(o)}), got {len(m)}")
+        if len(o) < MIN_POINTS:
+            raise ValueError(f"{name}: expected at least {MIN_POINTS} points, got {len(o)}")
+        if o.shape[1] == 3:
+            if np.any(o[:, 2] != 0):
+                raise ValueError(f"{name}: expected a planar target with Z = 0, got |Z| up to "
+                                 f"{np.abs(o[:, 2]).max():.3g}")
+            o = o[:, :2]
+        planar.append(o)
+    return planar, imgs, names
+
+
 def calibrate(object_points, image_points, image_size, distortion="k1k2p1p2k3", fix_skew=True,
               fix_principal_point=False, fix_aspect_ratio=False, names=None, model="camera"):
     """Calibrate a camera from views of a planar target (seed note, Steps 1 and 2).
@@ -214,31 +245,7 @@ def calibrate(object_points, image_points, image_size, distortion="k1k2p1p2k3", 
     image_size = as_size(image_size, "image_size")
     choice(distortion, "distortion", tuple(DISTORTIONS))
     choice(model, "model", ("camera", "fisheye"))
-    names = None if names is None else [str(n) for n in names]
-    imgs = _view_arrays(image_points, "image_points", 2, names)
-    n_views = len(imgs)
-    if names is not None and len(names) != n_views:
-        raise ValueError(f"names: expected {n_views} names (one per view), got {len(names)}")
-    names = names or [f"view {i}" for i in range(n_views)]
-    if n_views < MIN_VIEWS:
-        raise ValueError(f"image_points: expected at least {MIN_VIEWS} views, got {n_views}")
-    objs = _view_arrays(object_points, "object_points", 3, names, n_views)
-    if len(objs) != n_views:
-        raise ValueError(f"object_points: expected {n_views} views (as image_points), got "
-                         f"{len(objs)}")
-    planar = []
-    for name, o, m in zip(names, objs, imgs):
-        if len(o) != len(m):
-            raise ValueError(f"{name}: expected as many image points as object points "
-                             f"({len(o)}), got {len(m)}")
-        if len(o) < MIN_POINTS:
-            raise ValueError(f"{name}: expected at least {MIN_POINTS} points, got {len(o)}")
-        if o.shape[1] == 3:
-            if np.any(o[:, 2] != 0):
-                raise ValueError(f"{name}: expected a planar target with Z = 0, got |Z| up to "
-                                 f"{np.abs(o[:, 2]).max():.3g}")
-            o = o[:, :2]
-        planar.append(o)
+    planar, imgs, names = _planar_views(object_points, image_points, names)
     if model == "fisheye":
         from .fisheye import calibrate_fisheye
         return calibrate_fisheye(planar, imgs, image_size, names, fix_skew, fix_principal_point,

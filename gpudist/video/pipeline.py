@@ -30,11 +30,8 @@ def undistort_video(src, dst, model, *, codec=None, preset=None, crf=None, bitra
                     overwrite=False, rescale_model=False, skip_corrupt=False, progress=False,
                     chroma_siting=None, device=None, slots=2, callback=None, threads=None,
                     profile=False, info=None, undistorters=None, **encoder_options):
-    """Undistort every frame of the video ``src`` into ``dst`` and return a summary.
-
-    >>> s = undistort_video("in.mp4", "out.mp4", RadialModel((960, 540), [1, 0, 2e-8]),
-    ...                     preset="veryfast", crf=23)                # doctest: +SKIP
-    >>> s["frames"], s["fps"]                                        # doctest: +SKIP
+    """Undistort every frame of the video ``src`` into ``dst`` and return a summary, e.g.
+    ``undistort_video("in.mp4", "out.mp4", "model.json", preset="veryfast", crf=23)``.
 
     Parameters
     ----------
@@ -80,8 +77,8 @@ def undistort_video(src, dst, model, *, codec=None, preset=None, crf=None, bitra
         What :func:`~gpudist.video.probe.probe` found in ``src``, when the caller has it
         (the file is not probed again).
     undistorters : callable or None
-        Called as :class:`~gpudist.Undistorter` is, it returns the Undistorter to use (a
-        cache keeping one map per model and size, as the batch does); None: a new one.
+        Called as :class:`~gpudist.Undistorter` is, it returns the one to use (a cache of
+        maps, as the batch keeps); None: a new one.
     **encoder_options : str
         Further encoder options (FFmpeg AVOptions, e.g. ``tune="film"``).
 
