@@ -72,10 +72,15 @@ def fit_line(points, weights=None):
     """Total-least-squares line through (N, 2) points: (unit normal n, offset rho) with
     n . x = rho, and the RMS distance of the points to it."""
     p = np.asarray(points, dtype=np.float64)
-    wgt = np.ones(p.shape[0]) if weights is None else np.asarray(weights, dtype=np.float64)
-    mean = (wgt[:, None] * p).sum(0) / wgt.sum()
-    q = p - mean
-    cov = (wgt[:, None, None] * q[:, :, None] * q[:, None, :]).sum(0) / wgt.sum()
+    if weights is None:
+        mean = p.mean(axis=0)
+        q = p - mean
+        cov = (q.T @ q) / p.shape[0]
+    else:
+        wgt = np.asarray(weights, dtype=np.float64)
+        mean = (wgt[:, None] * p).sum(0) / wgt.sum()
+        q = p - mean
+        cov = (wgt[:, None] * q).T @ q / wgt.sum()
     evals, evecs = np.linalg.eigh(cov)
     n = evecs[:, 0]
     return n, float(n @ mean), float(np.sqrt(max(evals[0], 0.0)))
@@ -84,8 +89,8 @@ def fit_line(points, weights=None):
 def _select(u, nc, avail, n, rho, tol, cos_tol):
     """Available points within ``tol`` (scalar or per point) of the line n . x = rho whose
     normal agrees with n within the angle of cosine ``cos_tol``."""
-    dist = np.abs(u @ n - rho)
-    agree = np.abs(nc @ n) >= cos_tol
+    dist = np.abs(u[:, 0] * n[0] + u[:, 1] * n[1] - rho)
+    agree = np.abs(nc[:, 0] * n[0] + nc[:, 1] * n[1]) >= cos_tol
     return avail & (dist <= tol) & agree
 
 
@@ -213,38 +218,56 @@ def merge_lines(u, lines, tol=2.0, angle_tol_deg=1.0):
     ``lines``: list of (index array, votes); returns the merged list, votes summed."""
     lines = [(np.asarray(i), v) for i, v in lines]
     cos_tol = np.cos(np.deg2rad(angle_tol_deg))
-    changed = True
-    while changed and len(lines) > 1:
-        changed = False
-        fits = [fit_line(u[i]) for i, _ in lines]
-        for a in range(len(lines)):
-            for b in range(a + 1, len(lines)):
-                na, ra, _ = fits[a]
-                nb, rb, _ = fits[b]
-                if abs(na @ nb) < cos_tol:
-                    continue
-                ia, ib = lines[a][0], lines[b][0]
-                if (np.max(np.abs(u[ib] @ na - ra)) <= tol
-                        and np.max(np.abs(u[ia] @ nb - rb)) <= tol):
-                    merged = (np.concatenate([ia, ib]), lines[a][1] + lines[b][1])
-                    lines = [ln for m, ln in enumerate(lines) if m not in (a, b)] + [merged]
-                    changed = True
-                    break
-            if changed:
+    fits = [fit_line(u[i])[:2] for i, _ in lines]
+    means = [u[i].mean(axis=0) for i, _ in lines]
+    while len(lines) > 1:
+        n = np.array([f[0] for f in fits])
+        rho = np.array([f[1] for f in fits])
+        # a mean point within tol of the other line is necessary for all points to be (the
+        # distance is convex): the exact test runs only on the pairs that pass it
+        d = np.abs(np.array(means) @ n.T - rho[None, :])     # d[b, a]: b's mean to a's line
+        cand = np.triu((np.abs(n @ n.T) >= cos_tol) & (d <= tol) & (d.T <= tol), 1)
+        pair = None
+        for a, b in zip(*np.nonzero(cand)):                  # in the order (a, b) of a scan
+            ia, ib = lines[a][0], lines[b][0]
+            if (np.max(np.abs(u[ib] @ n[a] - rho[a])) <= tol
+                    and np.max(np.abs(u[ia] @ n[b] - rho[b])) <= tol):
+                pair = (a, b)
                 break
+        if pair is None:
+            break
+        a, b = pair
+        merged = (np.concatenate([lines[a][0], lines[b][0]]), lines[a][1] + lines[b][1])
+        keep = [m for m in range(len(lines)) if m not in pair]
+        lines = [lines[m] for m in keep] + [merged]
+        fits = [fits[m] for m in keep] + [fit_line(u[merged[0]])[:2]]
+        means = [means[m] for m in keep] + [u[merged[0]].mean(axis=0)]
     return lines
 
 
-def _bent_fit(u, idx, n, rho):
-    """Least-squares parabola v = a + b t + c t^2 of the points ``idx`` in the frame of the
-    line n . x = rho (t along it, v across it; t centred and scaled by its half-span)."""
+def _bent_fit(p):
+    """The total-least-squares line n . x = rho of the points ``p`` (N, 2) and the
+    least-squares parabola v = a + b s + c s^2 in its frame (t along it, v across it; s = (t -
+    t0) / half, t centred and scaled by its half-span): (n, rho, tdir, t0, half, (a, b, c),
+    (t_min, t_max))."""
+    n, rho, _ = fit_line(p)
     tdir = np.array([-n[1], n[0]])
-    t = u[idx] @ tdir
-    v = u[idx] @ n - rho
-    t0, half = 0.5 * (t.max() + t.min()), max(0.5 * (t.max() - t.min()), 1e-9)
-    s = (t - t0) / half
-    coef, *_ = np.linalg.lstsq(np.stack([np.ones_like(s), s, s * s], 1), v, rcond=None)
-    return tdir, t0, half, coef, (t.min(), t.max())
+    t = p[:, 0] * tdir[0] + p[:, 1] * tdir[1]
+    v = p[:, 0] * n[0] + p[:, 1] * n[1] - rho
+    lo, hi = t.min(), t.max()
+    t0, half = 0.5 * (hi + lo), max(0.5 * (hi - lo), 1e-9)
+    coef = _parabola((t - t0) / half, v)
+    return n, rho, tdir, t0, half, coef, (lo, hi)
+
+
+def _parabola(s, v):
+    """Least-squares (a, b, c) of v = a + b s + c s^2 (normal equations; s in [-1, 1], so
+    they are well conditioned), the minimum-norm solution when they are singular."""
+    s2 = s * s
+    m1, m2, m3, m4 = s.sum(), s2.sum(), (s2 * s).sum(), (s2 * s2).sum()
+    gram = np.array([[s.size, m1, m2], [m1, m2, m3], [m2, m3, m4]])
+    rhs = np.array([v.sum(), v @ s, v @ s2])
+    return np.linalg.lstsq(gram, rhs, rcond=None)[0]
 
 
 def grow_lines(u, nc, ok, lines, tol, angle_tol_deg=3.0, min_points=30, rounds=3,
@@ -279,48 +302,58 @@ def grow_lines(u, nc, ok, lines, tol, angle_tol_deg=3.0, min_points=30, rounds=3
         owner[idx] = m
     owner[~np.asarray(ok, dtype=bool)] = -2
     sin_tol = np.sin(np.deg2rad(angle_tol_deg))
-    index = AngleIndex(nc)
+    angles = AngleIndex(nc)
+    # the points in the order of their normal's angle, one coordinate per array: the position
+    # tests run on contiguous slices
+    index = (angles, np.ascontiguousarray(u[angles.order, 0]),
+             np.ascontiguousarray(u[angles.order, 1]), tol[angles.order])
     out = []
     for m, (idx, votes) in enumerate(lines):
-        idx = np.nonzero(owner == m)[0] if idx.size else idx
+        idx = idx[owner[idx] == m]        # less the points an earlier line took
+        mine = idx
         if idx.size < min_points:
             continue
         for _ in range(rounds):
-            keep = _grow_once(u, nc, owner, m, idx, tol, sin_tol, angle_tol_deg, reach, index)
+            keep = _grow_once(u, nc, owner, m, idx, sin_tol, angle_tol_deg, reach, index)
             if keep.size < min_points or np.array_equal(keep, idx):
                 idx = keep if keep.size >= min_points else idx
                 break
             idx = keep
         if idx.size < min_points:
             continue
-        owner[owner == m] = -1            # released points may be taken by later lines
+        owner[mine] = -1                   # released points may be taken by later lines
         owner[idx] = -3 - m                # taken for good
         out.append((np.sort(idx), votes))
     return out
 
 
-def _grow_once(u, nc, owner, m, idx, tol, sin_tol, angle_tol_deg, reach, index):
+def _grow_once(u, nc, owner, m, idx, sin_tol, angle_tol_deg, reach, index):
     """One growth step of line ``m`` (points ``idx``): the free or own points near the
-    parabola through ``idx`` whose normal agrees with the parabola's (sorted indices)."""
-    n, rho, _ = fit_line(u[idx])
-    tdir, t0, half, (a, b, c), (lo, hi) = _bent_fit(u, idx, n, rho)
+    parabola through ``idx`` whose normal agrees with the parabola's (sorted indices).
+    ``index``: (AngleIndex of the normals, x, y and tolerance in its order)."""
+    angles, x_s, y_s, tol_s = index
+    n, rho, tdir, t0, half, (a, b, c), (lo, hi) = _bent_fit(u[idx])
     span = hi - lo
     # the parabola's normal turns by at most atan(max |v'|) over the reach
     s_end = 1.0 + 2.0 * reach * span / max(2.0 * half, 1e-9)
     turn = np.arctan((abs(b) + 2.0 * abs(c) * s_end) / half)
-    cand = index.points(n, np.deg2rad(angle_tol_deg) + turn)
+    t_lo, t_hi = lo - reach * span, hi + reach * span
+    near = []
+    for sl in angles.window(n, np.deg2rad(angle_tol_deg) + turn):
+        xs, ys = x_s[sl], y_s[sl]
+        t = xs * tdir[0] + ys * tdir[1]
+        sv = (t - t0) / half
+        across = np.abs(xs * n[0] + ys * n[1] - rho - (a + sv * (b + c * sv)))
+        hit = (t >= t_lo) & (t <= t_hi) & (across <= tol_s[sl])
+        near.append(np.nonzero(hit)[0] + sl.start)
+    cand = angles.order[np.concatenate(near)]
     cand = cand[(owner[cand] == m) | (owner[cand] == -1)]
-    t = u[cand] @ tdir
-    inside = (t >= lo - reach * span) & (t <= hi + reach * span)
-    cand, t = cand[inside], t[inside]
-    s = (t - t0) / half
-    v = u[cand] @ n - rho
-    across = np.abs(v - (a + b * s + c * s * s))
+    s = ((u[cand] @ tdir) - t0) / half
     # the parabola's normal at s: (-(b + 2 c s) / half, 1) in the (t, v) frame
     slope = (b + 2.0 * c * s) / half
     pn = (n[None, :] - slope[:, None] * tdir[None, :]) / np.sqrt(1.0 + slope ** 2)[:, None]
     sin_d = np.abs(nc[cand, 0] * pn[:, 1] - nc[cand, 1] * pn[:, 0])
-    return np.sort(cand[(across <= tol[cand]) & (sin_d <= sin_tol)])
+    return np.sort(cand[sin_d <= sin_tol])
 
 
 def spanning(u, lines, min_span):
