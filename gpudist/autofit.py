@@ -37,6 +37,8 @@ OUTLIER_FLOOR_PX = 0.5
 OUTLIER_SHARE = 0.2
 #: the model orders tried (powers of the free coefficients), simplest first
 ORDERS = ((2,), (2, 4))
+#: the order of the centre's grid search (the full order is refined from its best centre)
+GRID_ORDER = (2,)
 #: folds of lines for the held-out straightness; a higher order must gain ORDER_GAIN on it
 FOLDS = 5
 ORDER_GAIN = 0.03
@@ -47,6 +49,9 @@ ORDER_GAIN = 0.03
 SECOND_START_MIN = 0.1
 AMBIGUOUS_RATIO = 1.2
 AMBIGUOUS_BEND = 2.0
+#: over-relaxation of the alternation: each round's extraction model goes RELAX times the
+#: step its predecessor's fit made
+RELAX = 1.5
 #: the verdict: held-out straightness at most HELDOUT_GAIN of the uncorrected one
 HELDOUT_GAIN = 0.8
 #: ... lines reaching at least MIN_REACH of the centre-to-corner radius
@@ -180,7 +185,11 @@ class _Fitter:
 
     def robust(self, arrays, scores, center, params, search="local"):
         """Fit, drop the outlying lines, refit (twice at most). Returns (fit, arrays, scores,
-        number dropped)."""
+        number dropped). The grid search of the centre runs with k2 alone (GRID_ORDER: one
+        algebraic unknown, several times cheaper), the full order refined from its centre."""
+        if search == "grid" and self.free and tuple(params) != GRID_ORDER:
+            center = self(arrays, center, GRID_ORDER, "grid").model.center
+            search = "local"
         fit = self(arrays, center, params, search)
         dropped = 0
         for _ in range(2):
@@ -316,8 +325,11 @@ def fit_image(image, kind="polynomial", optimize_center=True, params=None, zoom=
     runs = []
     for k in _starts(search):
         start = geometry.division_model(search.center, k)
-        state, n_found = _alternate(det, edge_sets, start, search, fitter, full, center,
-                                    max_rounds, fit_points, most, min_lines, timings)
+        # a second start begins at the centre the first found (a local search: no grid)
+        first = center if not runs else runs[0][0].model.center
+        state, n_found = _alternate(det, edge_sets, start, search, fitter, full, first,
+                                    "local" if runs else "grid", max_rounds, fit_points, most,
+                                    min_lines, timings)
         if state is None:
             break
         runs.append(state)
@@ -402,9 +414,10 @@ def _pick_run(runs, size):
     return best, {"ambiguous": ambiguous, "apart": apart, "text": text}
 
 
-def _alternate(det, edge_sets, model, search, fitter, params, center, max_rounds,
-               fit_points, most, min_lines, timings):
-    """Extraction and fit in turn from ``model`` until the model settles. Returns ((fit,
+def _alternate(det, edge_sets, model, search, fitter, params, center, first_search,
+               max_rounds, fit_points, most, min_lines, timings):
+    """Extraction and fit in turn from ``model`` until the model settles (the first fit's
+    centre search: ``first_search``, from ``center``). Returns ((fit,
     arrays, scores, detections, rounds) of the last round, or None when even the first
     extraction gives fewer than ``min_lines`` lines; the number of lines it gave)."""
     t_ext = t_fit = 0.0
@@ -422,7 +435,7 @@ def _alternate(det, edge_sets, model, search, fitter, params, center, max_rounds
         t1 = time.perf_counter()
         start = center if rnd == 0 else model.center
         fit, arrays, scores, dropped = fitter.robust(arrays, scores, start, params,
-                                                     "grid" if rnd == 0 else "local")
+                                                     first_search if rnd == 0 else "local")
         t_fit += time.perf_counter() - t1
         if not np.all(np.isfinite(fit.model.coeffs)):
             break
@@ -434,12 +447,33 @@ def _alternate(det, edge_sets, model, search, fitter, params, center, max_rounds
                        "rms": fit.rms_source if fit.rms_source is not None else np.nan,
                        "moved": moved, "settled": settled})
         state = (fit, arrays, scores, dets, rounds)
-        model = fit.model
         if settled:
             break
+        model = _relaxed(model, fit.model, size) if rnd else fit.model
     timings["extract"] = timings.get("extract", 0.0) + t_ext * 1e3
     timings["fit"] = timings.get("fit", 0.0) + t_fit * 1e3
     return state, n_found
+
+
+def _relaxed(model, fitted, size, omega=None):
+    """The next round's extraction model: ``omega`` (RELAX) times the step from ``model``
+    (this round's) to ``fitted`` (its fit), coefficients and centre (over-relaxation of the
+    fixed-point iteration; a fit to the lines gathered under a model moves only part of the
+    way from it, since the lines are gathered near it). ``fitted`` itself when the step is
+    not of one kind or leaves the invertible models."""
+    omega = RELAX if omega is None else omega
+    if model.kind != fitted.kind:
+        return fitted
+    n = max(model.coeffs.size, fitted.coeffs.size)
+    a, b = (np.pad(m.coeffs, (0, n - m.coeffs.size)) for m in (model, fitted))
+    try:
+        out = RadialModel(model.center + omega * (fitted.center - model.center),
+                          a + omega * (b - a), kind=fitted.kind, image_size=size)
+        if out.is_invertible(far_radius(out.center, size)):
+            return out
+    except ValueError:
+        pass
+    return fitted
 
 
 def _no_lines(edge_sets, model, search, size, kind, n_found, min_lines, timings, t0):
