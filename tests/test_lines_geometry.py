@@ -46,6 +46,28 @@ def test_fit_line():
     assert rms < 1e-9 and np.allclose(p @ n, rho)
 
 
+def test_fit_line_weights_count_points(rng):
+    """Weight 2 on a point is the point twice; unit weights are no weights."""
+    p = rng.normal(size=(30, 2)) * [40.0, 3.0]
+    w = np.ones(30)
+    w[:10] = 2.0
+    twice = G.fit_line(np.concatenate([p, p[:10]]))
+    for a, b in zip(G.fit_line(p, w), twice):
+        assert np.allclose(abs(np.asarray(a)), abs(np.asarray(b)))
+    for a, b in zip(G.fit_line(p, np.ones(30)), G.fit_line(p)):
+        assert np.allclose(a, b)
+
+
+@pytest.mark.parametrize("n_distinct", [50, 2])
+def test_parabola_is_the_least_squares_solution(rng, n_distinct):
+    """The normal equations give lstsq's answer, the minimum-norm one when s takes too few
+    values for a parabola."""
+    s = np.linspace(-1, 1, n_distinct)[rng.integers(0, n_distinct, 60)]
+    v = 0.3 - 0.2 * s + 0.7 * s * s + rng.normal(scale=0.01, size=60)
+    expect = np.linalg.lstsq(np.stack([np.ones_like(s), s, s * s], 1), v, rcond=None)[0]
+    assert np.allclose(G._parabola(s, v), expect, atol=1e-9)
+
+
 def test_extract_and_merge_lines(rng):
     """Two lines with noise and clutter: each line's points come out, clutter stays out; a
     split of one line is merged back."""
