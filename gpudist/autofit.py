@@ -273,8 +273,9 @@ def fit_image(image, kind="polynomial", optimize_center=True, params=None, zoom=
     RELAX times the step of the previous fit: :func:`_relaxed`). The model order (``params``
     None: k2 alone, or k2 and k4) is chosen by the straightness of held-out lines
     (FOLDS-fold, by line), and the final fit is judged (:attr:`FitResult.determined`, with
-    the reason in ``message``): enough lines off the centre and reaching out, held-out lines straighter than without correction by a clear
-    margin, and the corner correction known to SHIFT_STD_MAX px (or SHIFT_STD_REL of it).
+    the reason in ``message``): enough lines off the centre and reaching out, held-out
+    lines straighter than without correction by a clear margin, and the corner correction
+    known to SHIFT_STD_MAX px (or SHIFT_STD_REL of it).
 
     Parameters
     ----------
