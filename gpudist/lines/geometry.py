@@ -167,7 +167,8 @@ def extract_lines(u, nc, ok, peaks, n_theta, radius, n_rho, tol=2.0, angle_tol_d
     # the angle of their normal (mod pi) so that each peak tests a contiguous window only
     index = AngleIndex(nc)
     order = index.order
-    u_s, nc_s, tol_s = u[order], nc[order], tol[order]
+    # column-major: each coordinate of a window is a contiguous run
+    u_s, nc_s, tol_s = np.asfortranarray(u[order]), np.asfortranarray(nc[order]), tol[order]
     avail_s = avail[order]
     half = np.deg2rad(angle_tol_deg) * 1.5 + np.pi / n_theta
 
