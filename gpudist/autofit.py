@@ -52,6 +52,8 @@ AMBIGUOUS_BEND = 2.0
 #: over-relaxation of the alternation: each round's extraction model goes RELAX times the
 #: step its predecessor's fit made
 RELAX = 1.5
+#: ... while the model moves more than RELAX_ABOVE times its standard error (or CONVERGED_PX)
+RELAX_ABOVE = 3.0
 #: the verdict: held-out straightness at most HELDOUT_GAIN of the uncorrected one
 HELDOUT_GAIN = 0.8
 #: ... lines reaching at least MIN_REACH of the centre-to-corner radius
@@ -269,8 +271,9 @@ def fit_image(image, kind="polynomial", optimize_center=True, params=None, zoom=
     The Hough strength search gives the start (a one-parameter division model); then, round
     after round, the lines straight under the current model are gathered and fitted, the
     lines far less straight than the others dropped, until the model moves the frame's edge
-    by less than CONVERGED_PX or its own standard error (each round's extraction model goes
-    RELAX times the step of the previous fit: :func:`_relaxed`). The model order (``params``
+    by less than CONVERGED_PX or its own standard error (while it moves more than
+    RELAX_ABOVE times that, each round's extraction model goes RELAX times the step of the
+    previous fit: :func:`_relaxed`). The model order (``params``
     None: k2 alone, or k2 and k4) is chosen by the straightness of held-out lines
     (FOLDS-fold, by line), and the final fit is judged (:attr:`FitResult.determined`, with
     the reason in ``message``): enough lines off the centre and reaching out, held-out
@@ -451,7 +454,10 @@ def _alternate(det, edge_sets, model, search, fitter, params, center, first_sear
         state = (fit, arrays, scores, dets, rounds)
         if settled:
             break
-        model = _relaxed(model, fit.model, size) if rnd else fit.model
+        # over-relaxed while the model still drifts; near the fixed point the moves are the
+        # noise of the line sets, which relaxation would amplify
+        drifting = rnd and moved > RELAX_ABOVE * max(CONVERGED_PX, fit.corner_shift_std)
+        model = _relaxed(model, fit.model, size) if drifting else fit.model
     timings["extract"] = timings.get("extract", 0.0) + t_ext * 1e3
     timings["fit"] = timings.get("fit", 0.0) + t_fit * 1e3
     return state, n_found
