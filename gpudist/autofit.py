@@ -50,8 +50,11 @@ SECOND_START_MIN = 0.1
 AMBIGUOUS_RATIO = 1.2
 AMBIGUOUS_BEND = 2.0
 #: over-relaxation of the alternation: each round's extraction model goes RELAX times the
-#: step its predecessor's fit made
-RELAX = 1.5
+#: step its predecessor's fit made (1: none, the default). 1.5 takes rubiks (division) from
+#: 3.07 to 2.77 px on IPOL's points and the circles distractor from 0.86 to 0.50 px, but
+#: settles a second start 12 px from the first on rubiks fitted as polynomial (verdict:
+#: corner uncertain), so it is off until the pick between starts handles that
+RELAX = 1.0
 #: ... while the model moves more than RELAX_ABOVE times its standard error (or CONVERGED_PX)
 RELAX_ABOVE = 3.0
 #: the verdict: held-out straightness at most HELDOUT_GAIN of the uncorrected one
@@ -456,7 +459,7 @@ def _alternate(det, edge_sets, model, search, fitter, params, center, first_sear
             break
         # over-relaxed while the model still drifts; near the fixed point the moves are the
         # noise of the line sets, which relaxation would amplify
-        drifting = rnd and moved > RELAX_ABOVE * max(CONVERGED_PX, fit.corner_shift_std)
+        drifting = RELAX != 1.0 and rnd and moved > RELAX_ABOVE * max(CONVERGED_PX, fit.corner_shift_std)
         model = _relaxed(model, fit.model, size) if drifting else fit.model
     timings["extract"] = timings.get("extract", 0.0) + t_ext * 1e3
     timings["fit"] = timings.get("fit", 0.0) + t_fit * 1e3
