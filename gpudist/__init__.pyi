@@ -1,5 +1,5 @@
 # Stub for IDEs and type checkers: the names of gpudist/__init__.py, the lazy ones included.
-from .autofit import ImageFit as ImageFit, fit_image as fit_image
+from .autofit import ImageFit as ImageFit, detect_lines as detect_lines, fit_image as fit_image
 from .calib import (CalibrationResult as CalibrationResult, calibrate as calibrate,
                     find_chessboard as find_chessboard)
 from .errors import (DeviceError as DeviceError, GpudistError as GpudistError,
@@ -7,7 +7,6 @@ from .errors import (DeviceError as DeviceError, GpudistError as GpudistError,
                      MissingDependency as MissingDependency)
 from .fit import (LineSet as LineSet, fit_lines as fit_lines, read_lines as read_lines,
                   write_lines as write_lines)
-from .lines import detect_lines as detect_lines
 from .models import (CameraModel as CameraModel, FisheyeModel as FisheyeModel,
                      LensfunModel as LensfunModel, RadialModel as RadialModel)
 from .models.convert import convert as convert

@@ -16,7 +16,8 @@ import numpy as np
 from ._checks import as_finite_vector, choice, positive
 from .fit import LineSet, fit_lines
 from .fit import measure
-from .fit.fit import SHIFT_STD_MAX, SHIFT_STD_REL, undetermined_result
+from .fit.fit import SHIFT_STD_MAX, SHIFT_STD_REL
+from .fit.result import undetermined_result
 from .framing import far_radius
 from .lines import geometry
 from .lines.detect import Detection, LineDetector, thin
@@ -462,7 +463,8 @@ def _alternate(det, edge_sets, model, search, fitter, params, center, first_sear
             break
         # over-relaxed while the model still drifts; near the fixed point the moves are the
         # noise of the line sets, which relaxation would amplify
-        drifting = RELAX != 1.0 and rnd and moved > RELAX_ABOVE * max(CONVERGED_PX, fit.corner_shift_std)
+        drifting = (RELAX != 1.0 and rnd
+                    and moved > RELAX_ABOVE * max(CONVERGED_PX, fit.corner_shift_std))
         model = _relaxed(model, fit.model, size) if drifting else fit.model
     timings["extract"] = timings.get("extract", 0.0) + t_ext * 1e3
     timings["fit"] = timings.get("fit", 0.0) + t_fit * 1e3
@@ -500,3 +502,32 @@ def _no_lines(edge_sets, model, search, size, kind, n_found, min_lines, timings,
     timings["total"] = (time.perf_counter() - t0) * 1e3
     return ImageFit(model=fit.model, fit=fit, lines=None, detections=dets, search=[search],
                     timings=timings)
+
+
+def detect_lines(image, model=None, detector=None, **options):
+    """Straight lines of a photo, from its pixels alone.
+
+    >>> lines = gpudist.detect_lines(cv2.imread("building.png"))     # doctest: +SKIP
+    >>> len(lines), lines.scores[:3]                                  # doctest: +SKIP
+
+    Parameters
+    ----------
+    image : (h, w) or (h, w, C) uint8, uint16 or float32
+    model : RadialModel or None
+        Extract the lines straight under this model; None: the Hough strength search chooses
+        a one-parameter division model.
+    detector : LineDetector or None
+        Reuse its engines; otherwise one is built from ``options`` (see :class:`LineDetector`).
+
+    Returns
+    -------
+    LineSet
+        Distorted edge points of each line, strongest first, with ``.scores`` (Hough votes per
+        line) and ``.detection`` (the :class:`Detection`).
+    """
+    det = detector if detector is not None else LineDetector(**options)
+    found = det.detect(image, model)
+    if not found.lines:
+        raise ValueError("found no straight lines in the image; expected edges on at least one "
+                         "straight scene line (try a lower sigma, thresholds or min_points)")
+    return LineSet(found.point_arrays(), scores=np.asarray(found.scores), detection=found)

@@ -9,7 +9,8 @@ import gpudist
 from gpudist import LineSet, RadialModel
 from gpudist.fit.fit import CENTER_BOUND
 from gpudist.autofit import fit_image
-from gpudist.lines import LineDetector, detect_lines, write_overlay
+from gpudist import detect_lines
+from gpudist.lines import LineDetector, write_overlay
 from gpudist.framing import far_radius
 from gpudist.lines.synth import render_edge, render_scene
 

@@ -16,7 +16,7 @@ from .lineset import LineSet
 from .measure import corner_shift, unit_model
 from .moments import line_moments
 from .refine import LOSSES, distances_px, refine, refine_polished, robust_cost
-from .result import FitResult, undetermined_result  # noqa: F401  (undetermined_result: autofit)
+from .result import FitResult
 
 #: the coarse centre search: a GRID x GRID pattern of algebraic solves, spacing min(w, h) / 16
 CENTER_GRID = 5

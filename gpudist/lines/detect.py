@@ -1,7 +1,8 @@
 """Lines from pixels: edge points, the distortion-aware Hough search, the points of each line
 (gathered across gaps, and along their bend under a model not yet right).
 
-``detect_lines(image)`` -> LineSet (with per-line scores); :func:`gpudist.autofit.fit_image`
+``LineDetector.detect(image)`` -> :class:`Detection` (the points of each line, scored);
+:func:`gpudist.autofit.detect_lines` makes it a LineSet, :func:`gpudist.autofit.fit_image`
 fits a model with them. Overlay images are written through :mod:`gpudist.imageio`
 (atomically).
 """
@@ -223,40 +224,6 @@ def _every(edges, stride):
     return EdgePoints(points=edges.points[sl], normals=edges.normals[sl],
                       magnitude=edges.magnitude[sl], pixel=edges.pixel[sl], size=edges.size,
                       low=edges.low, high=edges.high, sigma=edges.sigma)
-
-
-def _lineset(arrays, scores, detection=None):
-    from ..fit import LineSet
-    return LineSet(arrays, scores=np.asarray(scores), detection=detection)
-
-
-def detect_lines(image, model=None, detector=None, **options):
-    """Straight lines of a photo, from its pixels alone.
-
-    >>> lines = gpudist.detect_lines(cv2.imread("building.png"))     # doctest: +SKIP
-    >>> len(lines), lines.scores[:3]                                  # doctest: +SKIP
-
-    Parameters
-    ----------
-    image : (h, w) or (h, w, C) uint8, uint16 or float32
-    model : RadialModel or None
-        Extract the lines straight under this model; None: the Hough strength search chooses
-        a one-parameter division model.
-    detector : LineDetector or None
-        Reuse its engines; otherwise one is built from ``options`` (see :class:`LineDetector`).
-
-    Returns
-    -------
-    LineSet
-        Distorted edge points of each line, strongest first, with ``.scores`` (Hough votes per
-        line) and ``.detection`` (the :class:`Detection`).
-    """
-    det = detector if detector is not None else LineDetector(**options)
-    found = det.detect(image, model)
-    if not found.lines:
-        raise ValueError("found no straight lines in the image; expected edges on at least one "
-                         "straight scene line (try a lower sigma, thresholds or min_points)")
-    return _lineset(found.point_arrays(), found.scores, found)
 
 
 def thin(indices, points, most):

@@ -108,8 +108,14 @@ class EdgePoints:
 class EdgeDetector(Engine):
     """Sub-pixel edge detection on an OpenCL device.
 
-    >>> det = EdgeDetector(sigma=1.5)                    # doctest: +SKIP
-    >>> edges = det(image)                               # (h, w[, C]) uint8 -> EdgePoints
+    A vertical step between columns 47 and 48 gives edge points along it, at x = 47.5:
+
+    >>> import numpy as np
+    >>> image = np.zeros((64, 96), np.uint8)
+    >>> image[:, 48:] = 200
+    >>> edges = EdgeDetector(sigma=1.5)(image)           # (h, w[, C]) -> EdgePoints
+    >>> float(np.median(edges.points[:, 0])), np.round(edges.normals[0], 3).tolist()
+    (47.5, [1.0, 0.0])
 
     Parameters
     ----------
