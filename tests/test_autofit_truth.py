@@ -12,8 +12,8 @@ from gpudist.imageio import write_image
 from gpudist.lines.suite import (TARGET_CENTER, TARGET_LR, TARGET_MOVE, circles_image,
                                  noise_image, suite, video_frame)
 
-MISSED = pytest.mark.xfail(reason="issue 9: a foliage distractor moves the model by 0.6-0.8 px "
-                           "(target 0.5)", strict=False)
+MISSED = pytest.mark.xfail(reason="issue 9: curved distractors move the model by up to 0.86 px "
+                           "(circles; waves 0.66; target 0.5)", strict=False)
 CASES = {c.name: c for c in suite("tests")}
 
 
