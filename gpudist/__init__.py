@@ -3,25 +3,27 @@
 The models and errors load with the package and need no OpenCL driver; every name that
 reaches a device (the Undistorter, estimation, calibration, video) loads on first use.
 """
+import ast
 import importlib
+from pathlib import Path
 
 from .errors import DeviceError, GpudistError, KernelBuildError, MissingDependency
 from .models import CameraModel, FisheyeModel, LensfunModel, RadialModel
 
 __version__ = "0.1.0"
 
-#: module -> the names the package re-exports from it, imported on first use
-#: (pyopencl, scipy.optimize, OpenCV and PyAV load only then)
-_LAZY_MODULES = {
-    ".undistort": ("Undistorter",),
-    ".calib": ("calibrate", "find_chessboard", "CalibrationResult"),
-    ".fit": ("LineSet", "read_lines", "write_lines", "fit_lines"),
-    ".autofit": ("fit_image", "ImageFit", "detect_lines"),
-    ".video": ("undistort_video",),
-    ".models.convert": ("convert",),
-    ".profiles": ("read_profile",),
-}
-_LAZY = {name: module for module, names in _LAZY_MODULES.items() for name in names}
+
+def _lazy_names():
+    """name -> module of every name the stub (``__init__.pyi``, the one list of the public
+    names) imports from a module not loaded here: those load on first use (pyopencl,
+    scipy.optimize, OpenCV and PyAV only then)."""
+    stub = ast.parse(Path(__file__).with_suffix(".pyi").read_text(encoding="utf-8"))
+    return {alias.asname or alias.name: "." * node.level + (node.module or "")
+            for node in stub.body if isinstance(node, ast.ImportFrom)
+            for alias in node.names if alias.name not in globals()}
+
+
+_LAZY = _lazy_names()
 
 __all__ = ["RadialModel", "CameraModel", "FisheyeModel", "LensfunModel", "GpudistError",
            "DeviceError", "KernelBuildError", "MissingDependency", "__version__", *_LAZY]

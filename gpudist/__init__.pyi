@@ -1,4 +1,5 @@
-# Stub for IDEs and type checkers: the names of gpudist/__init__.py, the lazy ones included.
+# The names of gpudist/__init__.py, for IDEs and type checkers and for the package itself: every
+# name imported here from a module __init__.py does not load is loaded on first use.
 from .autofit import ImageFit as ImageFit, detect_lines as detect_lines, fit_image as fit_image
 from .calib import (CalibrationResult as CalibrationResult, calibrate as calibrate,
                     find_chessboard as find_chessboard)
