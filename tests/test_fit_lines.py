@@ -201,6 +201,8 @@ def test_report_and_result_fields(clean):
     assert res.line_rms_after.shape == (20,) and res.line_rms_before.shape == (20,)
     assert set(res.timings) >= {"algebraic", "refine", "total"}
     assert res.model.image_size == SIZE
+    # the report's worst line is the worst of line_rms_after, a number
+    assert f"per line max {res.line_rms_after.max():.4f} px" in text
 
 
 @pytest.mark.parametrize("kw, exc, words", [

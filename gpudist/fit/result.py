@@ -122,8 +122,7 @@ class FitResult:
             f"  corner shift: {self.corner_shift:.2f} +- {self.corner_shift_std:.2f} px "
             f"(how far the frame's corners move)",
             f"  RMS straightness: {self.rms_before:.4f} px before -> {self.rms_after:.4f} px "
-            f"after, undistorted pixels (per line max "
-            f"{np.max(self.line_rms_after, initial=np.nan):.4f} px)",
+            f"after, undistorted pixels (per line max {_largest(self.line_rms_after):.4f} px)",
         ]
         if self.rms_source is not None:
             lines.append(f"  RMS straightness in source pixels: {self.rms_source:.4f} px (the "
@@ -159,3 +158,10 @@ def undetermined_result(image_size, kind, message):
         line_rms_before=np.zeros(0), line_rms_after=np.zeros(0), algebraic_model=None,
         iterations={"algebraic_sweeps": 0, "centres_tried": 0, "refine_nfev": 0}, timings={},
         n_lines=0, n_points=0, optimize_center=False)
+
+
+def _largest(values):
+    """The largest of ``values``, NaN when there are none (np.max's initial=nan would give NaN
+    always)."""
+    values = np.asarray(values, dtype=np.float64)
+    return float(values.max()) if values.size else float("nan")
