@@ -30,7 +30,7 @@ def unit_model(model):
 def magnification(model, points):
     """Local (tangential) magnification F(r) = g(r) / r of the correction at distorted
     ``points`` (N, 2): L(r) for the polynomial kind, 1 / L(r) for the division kind."""
-    return model.correction(np.hypot(*(np.asarray(points, dtype=np.float64) - model.center).T))[0]
+    return model.magnification(np.hypot(*(np.asarray(points, dtype=np.float64) - model.center).T))
 
 
 def line_distances(model, lines, source=True):

@@ -163,7 +163,7 @@ class LineDetector:
         c = model.center
         rel = u - c
         # local magnification of the model: distances are compared in distorted pixels
-        f = model.correction(np.hypot(*(edges.points - c).T))[0]
+        f = model.magnification(np.hypot(*(edges.points - c).T))
         ok &= np.isfinite(rel).all(axis=1) & np.isfinite(f) & (f > 0)
         if not ok.any():                 # the model is undefined at every edge point
             return [], np.zeros(0, dtype=np.int64)

@@ -79,10 +79,16 @@ class RadialModel(_json.JsonModel):
         with np.errstate(divide="ignore", invalid="ignore"):
             return rho / lr, (lr - rho * dl) / (lr * lr)
 
+    def magnification(self, r):
+        """F(r) of the correction x_u = c + F(r) (x - c): L (polynomial) or 1 / L (division)
+        at distorted radii ``r`` (pixels), the local magnification along the circle of
+        radius r."""
+        lr = self.factor(r)
+        with np.errstate(divide="ignore", invalid="ignore"):
+            return lr if self.kind == "polynomial" else 1.0 / lr
+
     def correction(self, r):
-        """F(r) and F'(r) of the correction x_u = c + F(r) (x - c): F = L (polynomial) or
-        1 / L (division), at distorted radii ``r`` (pixels). F is the local magnification of
-        the correction along the circle of radius r."""
+        """F(r) (:meth:`magnification`) and F'(r), at distorted radii ``r`` (pixels)."""
         r = np.asarray(r, dtype=np.float64)
         k = self.coeffs
         lr = np.polynomial.polynomial.polyval(r, k)
@@ -109,11 +115,12 @@ class RadialModel(_json.JsonModel):
         pts = as_points(points)
         d = pts - self.center
         r = np.hypot(d[:, 0], d[:, 1])
+        if normals is None:                  # the points only: no derivative needed
+            f = self.magnification(r)
+            return self.center + f[:, None] * d, np.isfinite(f) & (f > 0)
         f, df = self.correction(r)
         u = self.center + f[:, None] * d
         ok = np.isfinite(f) & (f > 0)
-        if normals is None:
-            return u, ok
         nrm = np.asarray(normals, dtype=np.float64)
         with np.errstate(divide="ignore", invalid="ignore"):
             # F'(r) / r; at r = 0 the (d . t) d term vanishes whatever its factor
