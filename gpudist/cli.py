@@ -93,6 +93,9 @@ def _add_lens_options(p):
     p.add_argument("--focal", type=float, metavar="MM", help="focal length the lens was at")
     p.add_argument("--camera", metavar="TEXT", help="the camera body (its mount and crop "
                    "factor), e.g. \"Canon EOS 600D\"")
+    p.add_argument("--exif", action="store_true", help="each photo's lens, focal length and "
+                   "camera from its EXIF, looked up in lensfun's database (--lens, --focal, "
+                   "--camera override what EXIF says); a photo whose EXIF lacks them fails")
 
 
 def _add_batch_options(p):
@@ -126,14 +129,28 @@ def _is_batch(args):
     return batch
 
 
+def _lens_source(args):
+    """The LensSource of --profile / --lens / --exif, or None with --model alone."""
+    lensy = [f for f, v in (("--profile", args.profile), ("--lens", args.lens),
+                            ("--exif", args.exif)) if v]
+    if args.model is not None and not lensy:
+        if args.focal is not None or args.camera is not None:
+            raise ValueError("--focal/--camera: expected with --lens, --exif or a lensfun "
+                             "XML --profile, got them with --model")
+        return None
+    if args.model is not None or not lensy:
+        raise ValueError(f"expected exactly one of model, profile, lens (--model, --profile, "
+                         f"--lens or --exif); got {', '.join(['--model'] * bool(args.model) + lensy) or 'none'}")
+    from .profiles.source import LensSource
+    return LensSource(profile=args.profile, lens=args.lens, focal=args.focal,
+                      camera=args.camera, exif=args.exif)
+
+
 def _undistort_model(args):
-    """--model's path, or the model of --profile / --lens for the input's size."""
-    if args.model is not None and args.profile is None and args.lens is None:
-        return args.model
-    from .profiles.read import model_for
-    from .video.probe import probe
-    return model_for(probe(args.input)["size"], model=args.model, profile=args.profile,
-                     lens=args.lens, focal=args.focal, camera=args.camera)
+    """--model's path, or the LensSource of --profile / --lens / --exif (resolved for the
+    input's size by undistort_file)."""
+    source = _lens_source(args)
+    return args.model if source is None else source
 
 
 def _cmd_lenses(args):
@@ -193,6 +210,8 @@ def _cmd_undistort(args):
 
 
 def _print_undistort_summary(s):
+    if "lens" in s:
+        print(f"{s['input']}: {s['lens']}")
     if s["kind"] == "image":
         print(f"{s['output']}: {s['size'][0]}x{s['size'][1]} {s['dtype']}, "
               f"{s['seconds']:.2f} s")
@@ -214,9 +233,7 @@ def _cmd_undistort_batch(args):
     import time
 
     from . import batch
-    if args.profile is not None or args.lens is not None or args.model is None:
-        raise ValueError("several inputs (-o DIR/): expected --model MODEL.json (--profile and "
-                         "--lens are taken for one input only)")
+    model = _undistort_model(args)
     for flag, value in (("--jobs", args.jobs), ("--threads", args.threads)):
         if value is not None and value < 1:
             raise ValueError(f"{flag}: expected a number >= 1, got {value}")
@@ -229,7 +246,7 @@ def _cmd_undistort_batch(args):
     t0 = time.perf_counter()
     try:
         with batch.open_client(jobs, args.scheduler, args.cluster, threads) as client:
-            rows = batch.undistort_files(args.input, args.dst, args.model, client=client,
+            rows = batch.undistort_files(args.input, args.dst, model, client=client,
                                          overwrite=args.overwrite, progress=not args.quiet,
                                          threads=threads,
                                          on_row=None if args.quiet else _batch_row_line,
@@ -254,8 +271,9 @@ def _batch_row_line(row):
     if row["status"] == "skipped":
         return f"{row['input']}: skipped ({row['output']} is complete)"
     warned = "".join(f"; warning: {translate(w)}" for w in row.get("warnings", ()))
+    lens = f" ({row['lens']})" if row.get("lens") else ""
     return (f"{row['input']} -> {row['output']}: {row['kind']}, {row['frames']} frame(s), "
-            f"{row['seconds']:.2f} s{warned}")
+            f"{row['seconds']:.2f} s{lens}{warned}")
 
 
 def _print_batch_total(rows, seconds, manifest):

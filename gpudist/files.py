@@ -113,7 +113,9 @@ def undistort_image(src, dst, model, *, interpolation="linear", fill=0, output="
 def undistort_file(src, dst, model, **options):
     """Undistort an image or a video, decided by probing ``src`` (the extension only when
     PyAV is absent); returns the summary of :func:`undistort_image` or
-    :func:`~gpudist.video.pipeline.undistort_video` with ``kind`` added."""
+    :func:`~gpudist.video.pipeline.undistort_video` with ``kind`` added. ``model`` may be a
+    :class:`gpudist.profiles.source.LensSource`: the file's model is resolved for its size
+    (and its EXIF)."""
     from .video.pipeline import undistort_video
     path = Path(src)
     if not path.is_file():
@@ -124,9 +126,15 @@ def undistort_file(src, dst, model, **options):
         kind = info.kind
     except ImportError:
         info, kind = None, "image" if path.suffix.lower() in _IMAGE_EXT else "video"
+    lens = None
+    if hasattr(model, "model_for"):      # a LensSource: this file's model, for its size
+        size = info.size if info is not None else read_image(path).shape[1::-1]
+        lens, model = model.describe(path), model.model_for(path, size)
     if kind == "image":
         summary = undistort_image(src, dst, model, **options)
     else:                                # probed once: the result goes down
         summary = undistort_video(src, dst, model, info=info, **options)
     summary["kind"] = kind
+    if lens is not None:
+        summary["lens"] = lens
     return summary

@@ -49,8 +49,11 @@ def undistort_files(files, out_dir, model, client=None, *, overwrite=False, prog
         refused (ValueError): one output would replace the other.
     out_dir : path
         The output folder (made when missing); it also gets ``manifest.jsonl``.
-    model : model or path
-        As :func:`gpudist.video.undistort_file` (a JSON path is read once, here).
+    model : model, path or LensSource
+        As :func:`gpudist.video.undistort_file` (a JSON path is read once, here); a
+        :class:`gpudist.profiles.source.LensSource` (a lens profile, a lens of lensfun's
+        database, or each photo's EXIF) gives each file the model for its size, and its row
+        says which lens (``lens``).
     client : None, distributed.Client or concurrent.futures.Executor
         None: every file in this process, in order. A Dask client: one task per file on its
         workers (paths must be valid there); a worker lost mid-file leaves no output and the

@@ -87,7 +87,7 @@ def run_file(src, dst, model, options, report=None):
                         seconds=time.perf_counter() - t0, **where)
     row = make_row(src, dst, DONE, kind=s["kind"], frames=s["frames"],
                    seconds=time.perf_counter() - t0, warnings=list(s.get("warnings", ())),
-                   **where)
+                   **where, **({"lens": s["lens"]} if "lens" in s else {}))
     return stamp(row, dst)
 
 
