@@ -31,9 +31,12 @@ MIN_FIT_POINTS = 20
 #: than the standard error of its corner shift
 CONVERGED_PX = 0.25
 #: a line is dropped when its RMS straightness (source pixels) exceeds the median by more than
-#: OUTLIER_MADS robust standard deviations (1.4826 MAD) and OUTLIER_FLOOR_PX
+#: OUTLIER_MADS robust standard deviations (1.4826 MAD) and OUTLIER_FLOOR_PX (on a photo,
+#: where the median is 0.4 to 0.8 px, twice the median below is the larger limit; on sharp
+#: edges, median 0.06 px, a line holding a piece of a circle at 0.3 px is dropped: at 0.5 px
+#: it moved the model 0.86 px)
 OUTLIER_MADS = 3.0
-OUTLIER_FLOOR_PX = 0.5
+OUTLIER_FLOOR_PX = 0.15
 #: ... twice the median too, and at most this share of the lines at a time
 OUTLIER_SHARE = 0.2
 #: the model orders tried (powers of the free coefficients), simplest first

@@ -1,8 +1,11 @@
-"""Steps of fit_image on their own: the over-relaxed next model of the alternation."""
+"""Steps of fit_image on their own: the over-relaxed next model of the alternation, the
+lines dropped as not straight, the pick between two starts."""
+from types import SimpleNamespace
+
 import numpy as np
 
 from gpudist import RadialModel
-from gpudist.autofit import RELAX, _relaxed
+from gpudist.autofit import CLEANER_RATIO, RELAX, _outliers, _pick_run, _relaxed
 
 SIZE = (640, 480)
 
@@ -28,3 +31,39 @@ def test_relaxed_keeps_the_fit_across_kinds_and_outside_the_invertible_models():
     assert b.is_invertible(far)
     assert not RadialModel(a.center, [1.0, 0.0, -2.2e-6]).is_invertible(far)
     assert _relaxed(a, b, SIZE, omega=1.5) is b
+
+
+def _line(rng, a, b, noise=0.05, n=80):
+    """``n`` points from ``a`` to ``b`` (pixels), ``noise`` px across the line."""
+    t = np.linspace(0.0, 1.0, n)
+    a, b = np.asarray(a, float), np.asarray(b, float)
+    d = (b - a) / np.hypot(*(b - a))
+    return a + np.outer(t, b - a) + np.outer(rng.normal(0.0, noise, n), [-d[1], d[0]])
+
+
+def test_a_line_five_times_rougher_than_the_others_is_dropped():
+    """On sharp edges (0.05 px of noise) a line at 0.3 px RMS, a straight edge run into a
+    curve, is an outlier (below OUTLIER_FLOOR_PX = 0.5 px it was kept); the others are not."""
+    rng = np.random.default_rng(1)
+    lines = [_line(rng, (20, 20 + 20 * i), (600, 30 + 20 * i)) for i in range(20)]
+    lines.append(_line(rng, (20, 450), (600, 460), noise=0.3))
+    assert list(_outliers(None, lines)) == [20]
+
+
+def _run(model, lines, rms, settled=True):
+    fit = SimpleNamespace(model=model, corner_shift_std=0.5)
+    return fit, lines, np.ones(len(lines)), [], [{"rms": rms, "settled": settled}]
+
+
+def test_the_run_with_the_straighter_own_lines_is_picked():
+    """Two starts far apart: the run whose own lines are CLEANER_RATIO straighter wins, and
+    the choice is not called ambiguous, whichever came first or settled."""
+    rng = np.random.default_rng(2)
+    lines = [_line(rng, (20, 20 + 40 * i), (600, 30 + 40 * i)) for i in range(10)]
+    a = RadialModel((320.0, 240.0), [1.0, 0.0, 1e-6], image_size=SIZE)
+    b = RadialModel((320.0, 240.0), [1.0, 0.0, 2e-6], image_size=SIZE)
+    clean, rough = 0.4, 0.4 * CLEANER_RATIO * 1.05
+    for first, second in ((_run(a, lines, clean, False), _run(b, lines, rough)),
+                          (_run(b, lines, rough), _run(a, lines, clean, False))):
+        picked, note = _pick_run([first, second], SIZE)
+        assert picked[0].model is a and not note["ambiguous"]

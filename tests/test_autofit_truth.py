@@ -1,7 +1,7 @@
 """The automatic fit judged against the truth (issue 9's targets): every scene kind of the
 "tests" suite recovered (L(r) within 1 % over the frame, centre within 5 px), line-less images
 never determined (and the CLI's exit status 3), a curved distractor moving the model by less
-than TARGET_MOVE (still missed: marked xfail)."""
+than TARGET_MOVE."""
 import numpy as np
 import pytest
 
@@ -12,8 +12,6 @@ from gpudist.imageio import write_image
 from gpudist.lines.suite import (TARGET_CENTER, TARGET_LR, TARGET_MOVE, circles_image,
                                  noise_image, suite, video_frame)
 
-MISSED = pytest.mark.xfail(reason="issue 9: curved distractors move the model by up to 0.86 px "
-                           "(circles; waves 0.66; target 0.5)", strict=False)
 CASES = {c.name: c for c in suite("tests")}
 
 
@@ -54,7 +52,6 @@ def test_scene_recovered(fits, name):
     assert center_error(res.model, case.model) < TARGET_CENTER
 
 
-@MISSED
 @pytest.mark.slow
 def test_a_curved_distractor_does_not_move_the_model(fits):
     pairs = [(n, c.base.name) for n, c in CASES.items() if "+" in c.scene]

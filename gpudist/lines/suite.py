@@ -138,7 +138,9 @@ def _tests():
             Case("windows", "division", -0.25, (-20.0, -34.0), seed=2,
                  options=(("center_lines", False),)),
             Case("grid", "polynomial", -0.15, (40.0, 0.0), seed=4, blur=0.8, noise=3.0),
-            Case("tiles+foliage", "division", -0.25, (-25.0, 15.0), seed=3)]
+            Case("tiles+foliage", "division", -0.25, (-25.0, 15.0), seed=3),
+            Case("windows", "division", -0.35, (-20.0, -34.0), seed=1),
+            Case("windows+circles", "division", -0.35, (-20.0, -34.0), seed=1)]
 
 
 SUITES = {"bench": _bench, "tests": _tests}
@@ -147,8 +149,8 @@ SUITES = {"bench": _bench, "tests": _tests}
 def suite(name="bench"):
     """The named suite's cases (a list of :class:`Case`): ``"bench"`` (every scene kind, every
     lens of :data:`LENSES`, distractor cases paired with their base case) or ``"tests"`` (one
-    case per scene kind, the facade with and without its two lines through the centre, one
-    distractor case with its base)."""
+    case per scene kind, the facade with and without its two lines through the centre, two
+    distractor cases with their base: foliage, and the circles that moved the model most)."""
     if name not in SUITES:
         raise ValueError(f"suite: expected one of {sorted(SUITES)}, got {name!r}")
     return SUITES[name]()
