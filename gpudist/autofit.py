@@ -58,10 +58,10 @@ AMBIGUOUS_BEND = 2.0
 #: gathering tolerance, those of the right one whole edges straight to the edge noise
 CLEANER_RATIO = 1.1
 #: over-relaxation of the alternation: each round's extraction model goes RELAX times the
-#: step its predecessor's fit made (1: none, the default). 1.5 takes rubiks (division) from
-#: 3.07 to 2.77 px on IPOL's points and the circles distractor from 0.86 to 0.50 px, but
-#: settles a second start 12 px from the first on rubiks fitted as polynomial (verdict:
-#: corner uncertain), so it is off until the pick between starts handles that
+#: step its predecessor's fit made (1: none, the default). Measured before CLEANER_RATIO and
+#: the 0.15 px outlier floor: 1.5 took rubiks (division) from 3.07 to 2.77 px on IPOL's
+#: points and the circles distractor from 0.86 to 0.50 px, but settled a second start 12 px
+#: from the first on rubiks fitted as polynomial (verdict: corner uncertain), so it is off
 RELAX = 1.0
 #: ... while the model moves more than RELAX_ABOVE times its standard error (or CONVERGED_PX)
 RELAX_ABOVE = 3.0
