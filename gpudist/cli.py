@@ -501,6 +501,9 @@ def _add_calibrate(sub):
     p.add_argument("--fix-principal-point", action="store_true",
                    help="hold the principal point at the image centre")
     p.add_argument("--fix-aspect-ratio", action="store_true", help="hold fx = fy")
+    p.add_argument("--fit-on", default="auto", choices=("auto", "device", "host"),
+                   help="where the corner fit's per-pixel sums run: the OpenCL device when it "
+                   "has float64 (auto, the default), the device, or the host (numpy)")
     p.add_argument("-o", "--output-file", dest="dst", required=True, metavar="camera.json")
     p.add_argument("--undistort-dir", metavar="DIR",
                    help="also write the undistorted images into DIR")
@@ -533,7 +536,7 @@ def _cmd_calibrate(args):
             rules.claim(Path(args.report) / name, "--report", folder_made_later=True)
     markers = None if args.markers is None else parse_markers(args.markers)
     res = calibrate_images(args.images, pattern, args.square, markers=markers,
-                           distortion=args.distortion, fix_skew=not args.estimate_skew,
+                           fit_on=args.fit_on, distortion=args.distortion, fix_skew=not args.estimate_skew,
                            fix_principal_point=args.fix_principal_point,
                            fix_aspect_ratio=args.fix_aspect_ratio)
     print(res.report())

@@ -99,41 +99,79 @@ def _model(theta, q, jacobian=True):
     return value, J
 
 
-class _Patches:
-    """Grey levels of square patches of half-size ``half`` around integer centres."""
+def box_half(radius):
+    """Half-size of the pixel box about the rounded window centre b that holds every window of
+    radius <= ``radius``: |o - b| <= 1/2 per axis, so ceil(radius + 1/2)."""
+    return int(np.ceil(np.max(radius) + 0.5))
 
-    def __init__(self, image, half):
+
+def window_inside(centre, radius, shape):
+    """(N,) bool: every pixel of the window (|p - centre| < radius) lies inside an (h, w)
+    image; the nearest pixel outside each side is tested."""
+    h, w = shape
+    cx, cy = np.asarray(centre, dtype=np.float64).T
+    dx0, dy0 = np.abs(cx - np.rint(cx)), np.abs(cy - np.rint(cy))
+    r2 = np.asarray(radius, dtype=np.float64) ** 2
+    sides = [(np.maximum(cx + 1.0, 0.0), dy0), (np.maximum(w - cx, 0.0), dy0),
+             (np.maximum(cy + 1.0, 0.0), dx0), (np.maximum(h - cy, 0.0), dx0)]
+    leaves = np.zeros(cx.shape, dtype=bool)
+    for d, off in sides:
+        leaves |= d * d + off * off < r2
+    return ~leaves
+
+
+class HostSums:
+    """The per-corner sums of the fit in float64 numpy, the twin of kernels/corners.cl (and
+    the host path): over the window of radius rho about o, weights w = (1 - |p - o|^2 /
+    rho^2)^2 inside the image, r = I(p) - model(p).
+
+    Parameters
+    ----------
+    image : (h, w) real grey image
+    """
+
+    def __init__(self, image):
         self.image = np.asarray(image, dtype=np.float64)
-        self.half = half
-        o = np.arange(-half, half + 1)
-        oy, ox = np.meshgrid(o, o, indexing="ij")
-        self.offsets = np.stack([ox.ravel(), oy.ravel()], axis=-1).astype(np.float64)
 
-    def around(self, centres):
-        """(N, P) grey levels, (N, P, 2) pixel positions, (N, P) inside-the-image flags."""
+    def _window(self, centre, radius):
+        """(N, P) grey levels, (N, P, 2) pixel positions, (N, P) weights."""
         h, w = self.image.shape
-        base = np.rint(centres)
-        pos = base[:, None, :] + self.offsets[None]
+        half = box_half(radius)
+        o = np.arange(-half, half + 1, dtype=np.float64)
+        oy, ox = np.meshgrid(o, o, indexing="ij")
+        pos = np.rint(centre)[:, None, :] + np.stack([ox.ravel(), oy.ravel()], axis=-1)[None]
         inside = (pos[..., 0] >= 0) & (pos[..., 0] < w) & (pos[..., 1] >= 0) & \
             (pos[..., 1] < h)
         xi = np.clip(pos[..., 0], 0, w - 1).astype(np.intp)
         yi = np.clip(pos[..., 1], 0, h - 1).astype(np.intp)
-        return self.image[yi, xi], pos, inside
+        r2 = np.sum((pos - centre[:, None, :]) ** 2, axis=-1) / (radius[:, None] ** 2)
+        return self.image[yi, xi], pos, np.where(inside & (r2 < 1.0), (1.0 - r2) ** 2, 0.0)
+
+    def normal(self, theta, centre, radius):
+        """Per corner: H = sum w J^T J (N, 9, 9), g = sum w J r (N, 9), cost = sum w r^2 (N,)
+        for parameters ``theta`` (N, 9) over windows about ``centre`` (N, 2) of ``radius``
+        (N,)."""
+        vals, pos, w = self._window(centre, radius)
+        model, J = _model(theta, pos - theta[:, None, :2])
+        r = vals - model
+        Jw = J * w[..., None]
+        return Jw.transpose(0, 2, 1) @ J, np.einsum("npi,np->ni", Jw, r), np.sum(w * r * r,
+                                                                                 axis=1)
+
+    def cost(self, theta, centre, radius):
+        """Per corner: cost = sum w r^2 and sum w, ((N,), (N,)), as for :meth:`normal`."""
+        vals, pos, w = self._window(centre, radius)
+        model = _model(theta, pos - theta[:, None, :2], jacobian=False)
+        return np.sum(w * (vals - model) ** 2, axis=1), np.sum(w, axis=1)
 
 
-def _weights(pos, centre, radius, inside):
-    r2 = np.sum((pos - centre[:, None, :]) ** 2, axis=-1) / (radius[:, None] ** 2)
-    return np.where(inside & (r2 < 1.0), (1.0 - r2) ** 2, 0.0)
-
-
-def _linear_start(vals, q, w, theta):
+def _linear_start(sums, theta, radius):
     """Weighted least squares of the linear parameters (A, m, gx, gy) for the current
-    nonlinear ones; fills theta[:, 5:9]."""
-    _, J = _model(theta, q)
-    B = J[..., 5:9]                                            # (N, P, 4)
-    H = np.einsum("np,npi,npj->nij", w, B, B) + 1e-9 * np.eye(4)
-    b = np.einsum("np,npi,np->ni", w, B, vals)
-    theta[:, 5:9] = np.linalg.solve(H, b[..., None])[..., 0]
+    nonlinear ones (the model is linear in them, J[5:9] its basis), from zero: fills
+    theta[:, 5:9]."""
+    theta[:, 5:9] = 0.0
+    H, g, _ = sums.normal(theta, theta[:, :2], radius)
+    theta[:, 5:9] = np.linalg.solve(H[:, 5:9, 5:9] + 1e-9 * np.eye(4), g[:, 5:9, None])[..., 0]
 
 
 def _initial(corners, pattern, radius):
@@ -147,7 +185,27 @@ def _initial(corners, pattern, radius):
     return theta
 
 
-def refine_corners(image, corners, pattern, radius=None, max_iter=30, tol=1e-4):
+def as_grey(image):
+    """``image`` as an array after checking that it is an (h, w) real grey image."""
+    image = np.asarray(image)
+    if image.ndim != 2 or image.size == 0 or image.dtype.kind not in "uif":
+        raise ValueError(f"image: expected an (h, w) real grey image, got shape {image.shape} "
+                         f"of {image.dtype}")
+    return image
+
+
+def _check_inputs(image, corners, pattern):
+    """(image as an array, corners as (N, 2) float64) after checking shapes and values."""
+    image = as_grey(image)
+    c0 = np.asarray(corners, dtype=np.float64)
+    cols, rows = pattern
+    if c0.size != 2 * cols * rows or not np.isfinite(c0).all():
+        raise ValueError(f"corners: expected {cols * rows} finite (x, y) points of a "
+                         f"{cols}x{rows} grid, got shape {c0.shape}")
+    return image, c0.reshape(-1, 2)
+
+
+def refine_corners(image, corners, pattern, radius=None, max_iter=30, tol=1e-4, sums=HostSums):
     """Sub-pixel chessboard corners by the X-junction fit of the module docstring.
 
     Parameters
@@ -158,23 +216,33 @@ def refine_corners(image, corners, pattern, radius=None, max_iter=30, tol=1e-4):
     radius : window radius in pixels, scalar or (N,); default RADIUS_FRACTION of the distance
         to each corner's nearest neighbour, clipped to [RADIUS_MIN, RADIUS_MAX]
     max_iter : iterations at most; tol : convergence, pixels (largest centre step)
+    sums : who forms the per-corner sums: a callable ``sums(image)`` returning an object with
+        the methods of :class:`HostSums` (the default, float64 numpy here), e.g.
+        ``CornerSums().bind`` of :mod:`gpudist.calib.corner_sums` for the OpenCL device
 
     Returns
     -------
     CornerFit
     """
-    c0 = np.asarray(corners, dtype=np.float64).reshape(-1, 2)
+    image, c0 = _check_inputs(image, corners, pattern)
     if radius is None:
         radius = np.clip(RADIUS_FRACTION * grid_directions(c0, pattern)[2], RADIUS_MIN,
                          RADIUS_MAX)
     radius = np.broadcast_to(np.asarray(radius, dtype=np.float64), (len(c0),)).copy()
-    patches = _Patches(image, int(np.ceil(radius.max())) + 1)
+    if not (np.isfinite(radius).all() and np.all(radius > 0)):
+        raise ValueError(f"radius: expected positive window radii, got {radius.min()!r}")
+    acc = sums(image)
     theta = _initial(c0, pattern, radius)
-    lam = np.full(len(c0), 1e-3)
-    vals, pos, inside = patches.around(theta[:, :2])
-    w = _weights(pos, theta[:, :2], radius, inside)
-    _linear_start(vals, pos - theta[:, None, :2], w, theta)
-    active = np.ones(len(c0), dtype=bool)
+    _linear_start(acc, theta, radius)
+    active, it = _iterate(acc, theta, radius, max_iter, tol)
+    return _judge(acc, theta, c0, image.shape, radius, active, it)
+
+
+def _iterate(acc, theta, radius, max_iter, tol):
+    """Damped Gauss-Newton on the active corners (theta updated in place); returns the
+    still-active flags and the iterations run."""
+    lam = np.full(len(theta), 1e-3)
+    active = np.ones(len(theta), dtype=bool)
     centre = theta[:, :2].copy()                 # where the window is centred
     it = 0
     for it in range(1, max_iter + 1):
@@ -186,43 +254,32 @@ def refine_corners(image, corners, pattern, radius=None, max_iter=30, tol=1e-4):
         # estimate is RECENTRE px away (no endless cycling between weights and fit)
         far = np.hypot(*(th[:, :2] - centre[idx]).T) > (RECENTRE if it > 6 else 0.0)
         centre[idx[far]] = th[far, :2]
-        vals, pos, inside = patches.around(centre[idx])
-        w = _weights(pos, centre[idx], radius[idx], inside)
-        model, J = _model(th, pos - th[:, None, :2])
-        r = vals - model
-        cost = np.sum(w * r * r, axis=1)
-        Jw = J * w[..., None]
-        H = Jw.transpose(0, 2, 1) @ J
-        g = np.einsum("npi,np->ni", Jw, r)
+        H, g, cost = acc.normal(th, centre[idx], radius[idx])
         diag = np.einsum("nii->ni", H) + 1e-12
         step = np.linalg.solve(H + lam[idx, None, None] * np.eye(9) * diag[:, None, :],
                                g[..., None])[..., 0]
         trial = th + step
         # the trial is judged on the same pixels and weights (the step of a fixed point)
-        m_t = _model(trial, pos - trial[:, None, :2], jacobian=False)
-        good = np.sum(w * (vals - m_t) ** 2, axis=1) <= cost
+        good = acc.cost(trial, centre[idx], radius[idx])[0] <= cost
         theta[idx[good]] = trial[good]
         lam[idx] = np.where(good, np.maximum(lam[idx] / 3.0, 1e-7), lam[idx] * 4.0)
         moved = np.hypot(step[:, 0], step[:, 1])
         active[idx] = ~(good & (moved < tol) & ~far) & (lam[idx] < 1e6)
-    return _judge(theta, c0, patches, radius, active, it)
+    return active, it
 
 
-def _judge(theta, c0, patches, radius, active, iterations):
+def _judge(acc, theta, c0, shape, radius, active, iterations):
     """Flag poor fits; rejected corners keep their initial position."""
-    vals, pos, inside = patches.around(theta[:, :2])
-    w = _weights(pos, theta[:, :2], radius, inside)
-    model = _model(theta, pos - theta[:, None, :2], jacobian=False)
-    rel = np.sqrt(np.sum(w * (vals - model) ** 2, axis=1) / np.maximum(w.sum(axis=1), 1e-300))
-    rel = rel / np.maximum(np.abs(theta[:, 5]), 1e-300)
+    finite = np.isfinite(theta).all(axis=1)
+    safe = np.where(finite[:, None], theta, np.column_stack([c0, np.ones((len(c0), 7))]))
+    cost, wsum = acc.cost(safe, safe[:, :2], radius)
+    rel = np.sqrt(cost / np.maximum(wsum, 1e-300)) / np.maximum(np.abs(safe[:, 5]), 1e-300)
     angle = np.abs(np.sin(theta[:, 2] - theta[:, 3]))
     shift = np.hypot(*(theta[:, :2] - c0).T)
-    full = np.all(inside | (np.sum((pos - theta[:, None, :2]) ** 2, -1) >=
-                            radius[:, None] ** 2), axis=1)
     reason = np.full(len(c0), "", dtype=object)
-    checks = [(~np.isfinite(theta).all(axis=1), "fit diverged"),
+    checks = [(~finite, "fit diverged"),
               (active, "fit did not converge"),
-              (~full, "window leaves the image"),
+              (~window_inside(safe[:, :2], radius, shape), "window leaves the image"),
               (shift > 0.5 * radius, "moved too far from the detector's corner"),
               (angle < 0.25, "edges nearly parallel"),
               (~((theta[:, 4] > 0.2) & (theta[:, 4] < radius)), "implausible edge blur"),
@@ -232,5 +289,6 @@ def _judge(theta, c0, patches, radius, active, iterations):
         reason[bad] = why
     ok = reason == ""
     points = np.where(ok[:, None], theta[:, :2], c0)
-    return CornerFit(points=points, ok=ok, rms=rel, blur=np.abs(theta[:, 4]), radius=radius,
-                     reason=reason, iterations=iterations)
+    return CornerFit(points=points, ok=ok, rms=np.where(finite, rel, np.nan),
+                     blur=np.abs(theta[:, 4]), radius=radius, reason=reason,
+                     iterations=iterations)

@@ -40,7 +40,7 @@ def _as_paths(paths):
     return [Path(p) for p in paths]
 
 
-def calibrate_images(paths, pattern, square=1.0, markers=None, **options):
+def calibrate_images(paths, pattern, square=1.0, markers=None, fit_on="auto", **options):
     """Detect a (cols, rows) chessboard of ``square`` units in each image and calibrate.
 
     Parameters
@@ -51,6 +51,8 @@ def calibrate_images(paths, pattern, square=1.0, markers=None, **options):
     markers : squares (ci, cj) of the board with a marker dot, or None
         With markers, views showing part of the board are used too
         (:func:`gpudist.calib.detect_boards`).
+    fit_on : {"auto", "device", "host"}
+        Where the corner fit's per-pixel sums run (:func:`gpudist.calib.find_chessboard`).
     **options : passed to :func:`gpudist.calibrate` (distortion, fix_skew, ...)
 
     Returns
@@ -66,7 +68,8 @@ def calibrate_images(paths, pattern, square=1.0, markers=None, **options):
     paths = _as_paths(paths)
     if not paths:
         raise ValueError("images: expected at least 3 image files, got none")
-    det = detect_boards(paths, pattern, names=[str(p) for p in paths], markers=markers)
+    det = detect_boards(paths, pattern, names=[str(p) for p in paths], markers=markers,
+                        fit_on=fit_on)
     if len(det.names) < MIN_VIEWS:
         why = "; ".join(f"{n}: {r}" for n, r in det.rejected.items())
         raise ValueError(f"expected at least {MIN_VIEWS} images showing the "

@@ -7,15 +7,21 @@ from pathlib import Path
 
 import numpy as np
 
+from .._checks import choice
 from .._optional import require
 from ..imageio import read_image
-from .corners import refine_corners
+from ..errors import DeviceError
+from .corner_sums import corner_sums
+from .corners import HostSums, refine_corners
 from .partial import detect_partial
 
 #: the detectors tried, in order: OpenCV's sector-based detector, then the classic one
 DETECTORS = ("sb", "classic")
 #: who places the corners: our X-junction fit, or the detector itself (its own refinement)
 REFINEMENTS = ("fit", "opencv")
+#: where the fit's per-pixel sums run: the OpenCL device where it has float64 ("auto": else
+#: the host), the device whatever its precision, or the host (numpy)
+FIT_ON = ("auto", "device", "host")
 
 
 def _cv2():
@@ -75,8 +81,28 @@ def _detect(cv2, gray, pattern, detector):
     return cv2.cornerSubPix(gray, corners, (11, 11), (-1, -1), criteria)
 
 
-def _find(gray, pattern, detectors, refine):
-    """(corners, detector name, CornerFit or None), or (None, None, None)."""
+def fit_sums(fit_on, refine="fit"):
+    """The ``sums`` of :func:`gpudist.calib.corners.refine_corners` for ``fit_on`` (FIT_ON):
+    the device's (kernels/corners.cl) or the host's; "auto" falls back to the host when there
+    is no OpenCL device or it lacks float64 (float32 sums move corners by up to 1e-4 px and
+    leave some unconverged). None when ``refine`` is "opencv" (no fit)."""
+    choice(fit_on, "fit_on", FIT_ON)
+    if refine != "fit":
+        return None
+    if fit_on == "host":
+        return HostSums
+    try:
+        engine = corner_sums()
+    except DeviceError:
+        if fit_on == "device":
+            raise
+        return HostSums
+    return HostSums if fit_on == "auto" and not engine.fp64 else engine.bind
+
+
+def _find(gray, pattern, detectors, refine, sums=HostSums):
+    """(corners, detector name, CornerFit or None), or (None, None, None); ``sums`` as for
+    refine_corners (unused unless ``refine`` is "fit")."""
     cv2 = _cv2()
     for name in detectors:
         corners = _detect(cv2, gray, pattern, name)
@@ -90,12 +116,13 @@ def _find(gray, pattern, detectors, refine):
             pts = pts[::-1].copy()
         if refine == "opencv":
             return pts, name, None
-        fit = refine_corners(gray, pts, pattern)
+        fit = refine_corners(gray, pts, pattern, sums=sums)
         return fit.points, name, fit
     return None, None, None
 
 
-def find_chessboard(gray, pattern, detectors=DETECTORS, return_detector=False, refine="fit"):
+def find_chessboard(gray, pattern, detectors=DETECTORS, return_detector=False, refine="fit",
+                    fit_on="auto"):
     """Inner corners of a chessboard, sub-pixel, or None when the board is not found.
 
     Parameters
@@ -113,6 +140,8 @@ def find_chessboard(gray, pattern, detectors=DETECTORS, return_detector=False, r
         "fit": the corners are placed by :func:`gpudist.calib.corners.refine_corners` (a
         corner whose fit is rejected keeps the detector's position; :func:`detect_boards`
         leaves such corners out); "opencv": the detector's own positions.
+    fit_on : {"auto", "device", "host"}
+        Where the fit's per-pixel sums run (:func:`fit_sums`; the same corners to 1e-9 px).
 
     Returns
     -------
@@ -120,7 +149,8 @@ def find_chessboard(gray, pattern, detectors=DETECTORS, return_detector=False, r
     end of the board nearest the image's top-left corner; or None.
     """
     pattern = _check_options(pattern, detectors, refine)
-    pts, name, _ = _find(_as_gray(gray), pattern, detectors, refine)
+    sums = fit_sums(fit_on, refine)
+    pts, name, _ = _find(_as_gray(gray), pattern, detectors, refine, sums)
     return (pts, name) if return_detector else pts
 
 
@@ -187,7 +217,7 @@ class Detections:
 
 
 def detect_boards(images, pattern, names=None, detectors=DETECTORS, refine="fit",
-                  markers=None):
+                  markers=None, fit_on="auto"):
     """Find the board in each image (paths or arrays); images of another size than the first
     are rejected, as are those where no detector finds the board and those where fewer than
     half the corners have a good fit. Corners whose fit is rejected are left out (``ids``,
@@ -197,8 +227,10 @@ def detect_boards(images, pattern, names=None, detectors=DETECTORS, refine="fit"
     found by the SB detector's marker mode, also when only part of it is in view, and each
     view is indexed by the markers. Without markers only whole boards are used; a view
     showing part of the board is rejected (its place on the board is unknown).
+    ``fit_on``: where the corner fit's sums run, as for :func:`find_chessboard`.
     """
     pattern = _check_options(pattern, detectors, refine)
+    sums = fit_sums(fit_on, refine)
     markers = _as_markers(markers, pattern)
     out = Detections()
     for k, img in enumerate(images):
@@ -214,9 +246,9 @@ def detect_boards(images, pattern, names=None, detectors=DETECTORS, refine="fit"
             continue
         gray = _as_gray(gray)
         if markers is None:
-            pts, det, fit, ids, why = _find_whole(gray, pattern, detectors, refine)
+            pts, det, fit, ids, why = _find_whole(gray, pattern, detectors, refine, sums)
         else:
-            pts, det, fit, ids, why = _find_marked(gray, pattern, markers, refine)
+            pts, det, fit, ids, why = _find_marked(gray, pattern, markers, refine, sums)
         if pts is None:
             out.rejected[name] = why
             continue
@@ -238,10 +270,10 @@ def detect_boards(images, pattern, names=None, detectors=DETECTORS, refine="fit"
     return out
 
 
-def _find_whole(gray, pattern, detectors, refine):
+def _find_whole(gray, pattern, detectors, refine, sums):
     """(corners, detector, CornerFit or None, board ids, reason) of a whole board; when there
     is none, the reason says whether part of one is in view."""
-    pts, det, fit = _find(gray, pattern, detectors, refine)
+    pts, det, fit = _find(gray, pattern, detectors, refine, sums)
     if pts is not None:
         return pts, det, fit, np.arange(len(pts)), ""
     part = detect_partial(gray, pattern)
@@ -253,7 +285,7 @@ def _find_whole(gray, pattern, detectors, refine):
     return None, None, None, None, why
 
 
-def _find_marked(gray, pattern, markers, refine):
+def _find_marked(gray, pattern, markers, refine, sums):
     """:func:`_find_whole` for a board with markers, whole or partial
     (:func:`gpudist.calib.partial.detect_partial`)."""
     part = detect_partial(gray, pattern, markers)
@@ -267,7 +299,7 @@ def _find_marked(gray, pattern, markers, refine):
         return None, None, None, None, part.reason
     if refine == "opencv":
         return part.corners, "sb-marker", None, part.ids, ""
-    fit = refine_corners(gray, part.corners, (part.grid[1], part.grid[0]))
+    fit = refine_corners(gray, part.corners, (part.grid[1], part.grid[0]), sums=sums)
     return fit.points, "sb-marker", fit, part.ids, ""
 
 

@@ -1,0 +1,170 @@
+"""CornerSums, the engine of kernels/corners.cl: the per-corner sums of the chessboard corner
+fit (normal equations and costs) on the OpenCL device; the fit itself stays on the host
+(:func:`gpudist.calib.corners.refine_corners` with ``sums=CornerSums().bind``)."""
+import functools
+import os
+import threading
+
+import numpy as np
+import pyopencl as cl
+from numpy.polynomial import chebyshev
+from scipy.special import erf
+
+from .._checks import choice
+from ..cl.device import ENV_VAR, DeviceInfo, choose_device
+from ..cl.engine import Engine
+from ..fit.moments import work_group_size
+from .corners import as_grey
+
+#: REALs per corner: parameters in, lanes out (kernels/corners.cl)
+NPAR, NLANE = 16, 56
+#: work-group size: work-group k serves corner k. On PoCL (CPU) one work-item per corner is
+#: fastest (kernel 3.1 ms for 156 corners against 7.8 ms with 16 and 12 ms with 64, shared
+#: machine); on other devices WG_OTHER work-items share a corner (not measured here)
+WG_CPU, WG_OTHER = 1, 32
+PRECISIONS = ("auto", "float64", "float32")
+_UPPER = np.triu_indices(9)
+#: the kernel's erf table: ERF_NINT intervals of ERF_WIDTH from 0, ERF_NCOEF coefficients each
+#: (|erf - scipy's| < 2e-15, |erf' - 2 exp(-x^2) / sqrt(pi)| < 3e-13; erf = sign(x) beyond 6)
+ERF_NINT, ERF_WIDTH, ERF_NCOEF = 12, 0.5, 13
+
+
+@functools.lru_cache(maxsize=None)
+def erf_table():
+    """(ERF_NINT, ERF_NCOEF) float64: per interval k of [0, ERF_NINT ERF_WIDTH), the power
+    coefficients (lowest first) in t = x - (k + 1/2) ERF_WIDTH of the Chebyshev interpolant
+    of erf at ERF_NCOEF nodes."""
+    h = ERF_WIDTH / 2
+    deg = ERF_NCOEF - 1
+    nodes = np.cos(np.pi * (np.arange(ERF_NCOEF) + 0.5) / ERF_NCOEF)
+    rows = []
+    for k in range(ERF_NINT):
+        cheb = chebyshev.chebfit(nodes, erf((k + 0.5) * ERF_WIDTH + h * nodes), deg)
+        rows.append(chebyshev.cheb2poly(cheb) / h ** np.arange(ERF_NCOEF))
+    return np.array(rows)
+
+
+class CornerSums(Engine):
+    """Device sums of the corner fit (kernels/corners.cl).
+
+    >>> from gpudist.calib.corners import refine_corners
+    >>> from gpudist.calib.render import render_chessboard
+    >>> from gpudist.models.camera import CameraModel
+    >>> cam = CameraModel([[500, 0, 159.5], [0, 500, 119.5], [0, 0, 1]], (), (320, 240))
+    >>> view = render_chessboard(cam, (0.2, -0.3, 0.05), (-3.5, -2.5, 14.0), (8, 6), seed=1)
+    >>> start = view.corners + 0.4
+    >>> fit = refine_corners(view.image, start, (8, 6), sums=CornerSums().bind)
+    >>> bool(fit.ok.all()), bool(abs(fit.points - view.corners).max() < 0.1)
+    (True, True)
+
+    Parameters
+    ----------
+    device, profile
+        As for :class:`gpudist.cl.Engine`.
+    precision : {"auto", "float64", "float32"}
+        Maths and sums on the device: "auto" is float64 where the device has cl_khr_fp64,
+        else float32 (about 1e-3 px from the float64 corners; see bench/bench_corners.py).
+    wg : int or None
+        Work-group size (1 or a power of two); default WG_CPU on CPU devices, else WG_OTHER;
+        lowered to fit local memory.
+    """
+
+    def __init__(self, device=None, profile=False, precision="auto", wg=None):
+        super().__init__(device=device, profile=profile)
+        choice(precision, "precision", PRECISIONS)
+        if precision == "float64":
+            self.require_fp64("float64 corner sums")
+        self.fp64 = self.has_fp64 if precision == "auto" else precision == "float64"
+        self.real = np.float64 if self.fp64 else np.float32
+        if wg is not None and (isinstance(wg, bool) or not isinstance(wg, int) or wg < 1
+                               or wg & (wg - 1)):
+            raise ValueError(f"wg: expected 1 or a power of two, got {wg!r}")
+        # local memory: NLANE REALs per work-item (work_group_size counts 8-byte lanes)
+        self._erf = self.to_device(erf_table().astype(self.real))
+        self.wg = work_group_size(NLANE if self.fp64 else NLANE // 2,
+                                  self.device.local_mem_size,
+                                  min(self._default_wg() if wg is None else wg,
+                                      self.device.max_work_group_size))
+
+    def _default_wg(self):
+        return WG_CPU if self.device_info.kind == "CPU" else WG_OTHER
+
+    def _kernel(self, name):
+        return self.kernel("corners.cl", name, REAL_DOUBLE=int(self.fp64), WG=self.wg,
+                           ERF_NCOEF=ERF_NCOEF, ERF_NINT=ERF_NINT, ERF_INV_WIDTH=1 / ERF_WIDTH)
+
+    def bind(self, image):
+        """The sums over ``image`` ((h, w) real grey levels, sent once as float32): an object
+        with the ``normal`` and ``cost`` methods of :class:`gpudist.calib.corners.HostSums`."""
+        return _BoundSums(self, image)
+
+
+class _BoundSums:
+    """CornerSums on one image (resident on the device)."""
+
+    def __init__(self, engine, image):
+        image = as_grey(image)
+        self.engine, self.shape = engine, image.shape
+        self.image = engine.to_device(np.ascontiguousarray(image, dtype=np.float32))
+        self._capacity, self._par, self._out = 0, None, None
+
+    def _params(self, theta, centre, radius):
+        """(N, NPAR) REALs of kernels/corners.cl: offsets from the rounded window centre."""
+        base = np.rint(centre)
+        p = np.zeros((len(theta), NPAR))
+        p[:, 0:2], p[:, 2:4], p[:, 4:11] = base, theta[:, :2] - base, theta[:, 2:9]
+        p[:, 11:13], p[:, 13] = centre - base, radius
+        return np.ascontiguousarray(p, dtype=self.engine.real)
+
+    def _buffers(self, n):
+        """Device buffers for ``n`` corners' parameters and lanes, grown when needed."""
+        if n > self._capacity:
+            item = np.dtype(self.engine.real).itemsize
+            self._par = self.engine.empty(n * NPAR * item)
+            self._out = self.engine.empty(n * NLANE * item)
+            self._capacity = n
+        return self._par, self._out
+
+    def _run(self, name, lanes, theta, centre, radius):
+        eng = self.engine
+        n = len(theta)
+        out = np.empty((n, lanes), dtype=eng.real)
+        if n == 0:
+            return out.astype(np.float64)
+        par, buf = self._buffers(n)
+        params = self._params(theta, centre, radius)          # alive until the read below
+        cl.enqueue_copy(eng.queue, par, params, is_blocking=False)
+        h, w = self.shape
+        eng.run(eng._kernel(name), (n * eng.wg,), (eng.wg,), self.image, np.int32(w),
+                np.int32(h), par, eng._erf, buf)
+        cl.enqueue_copy(eng.queue, out, buf)
+        return out.astype(np.float64)
+
+    def normal(self, theta, centre, radius):
+        """Per corner: H (N, 9, 9), g (N, 9), cost (N,); see HostSums.normal."""
+        out = self._run("corner_normal", NLANE, theta, centre, radius)
+        H = np.empty((len(out), 9, 9))
+        H[:, _UPPER[0], _UPPER[1]] = out[:, :45]
+        H[:, _UPPER[1], _UPPER[0]] = out[:, :45]
+        return H, out[:, 45:54], out[:, 54]
+
+    def cost(self, theta, centre, radius):
+        """Per corner: cost and sum of weights ((N,), (N,)); see HostSums.cost."""
+        out = self._run("corner_cost", 2, theta, centre, radius)
+        return out[:, 0], out[:, 1]
+
+
+_engines = threading.local()
+
+
+def corner_sums(device=None):
+    """The calling thread's :class:`CornerSums` for ``device`` (as for
+    :class:`gpudist.cl.Engine`), created on first use and reused."""
+    cache = _engines.__dict__.setdefault("cache", {})
+    key = ((device.platform_index, device.device_index) if isinstance(device, DeviceInfo)
+           else (device, os.environ.get(ENV_VAR)))
+    eng = cache.get(key)
+    if eng is None:
+        info = device if isinstance(device, DeviceInfo) else choose_device(device)
+        eng = cache[key] = CornerSums(info)
+    return eng
