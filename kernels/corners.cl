@@ -23,9 +23,11 @@
  * costs ten times more than the rest of a pixel.
  *
  * Needs (build options): REAL_DOUBLE (1: float64 maths and sums, needs cl_khr_fp64; 0: float32),
- * ERF_NCOEF, ERF_NINT, ERF_INV_WIDTH (the erf table's layout), WG work-group size (1 or a power of two; the host lowers it until 56 WG REALs of local memory
- * fit the device). Kernels: corner_normal, corner_cost; work-group k serves corner k, its work-items
- * striding over the pixels of the box about b that holds the window.
+ * ERF_NCOEF, ERF_NINT, ERF_INV_WIDTH (the erf table's layout), ITEM_PER_CORNER, WG work-group
+ * size. ITEM_PER_CORNER 0: work-group k serves corner k, its WG work-items (1 or a power of two;
+ * the host lowers it until 56 WG REALs of local memory fit the device) striding over the pixels
+ * of the box about b that holds the window, then a tree reduction; 1: work-item k serves
+ * corner k alone, WG corners per work-group. Kernels: corner_normal, corner_cost.
  * Precision: REAL throughout; the grey levels are float (exact for 8- and 16-bit images).
  * Convention: pixel (0, 0) is the centre of the top-left pixel, x right, y down; image row-major.
  */
@@ -37,6 +39,23 @@
 #endif
 #if !defined(ERF_NCOEF) || !defined(ERF_NINT) || !defined(ERF_INV_WIDTH)
 #error "corners.cl needs ERF_NCOEF, ERF_NINT and ERF_INV_WIDTH (the erf table's layout)"
+#endif
+
+#ifndef ITEM_PER_CORNER
+#error "corners.cl needs ITEM_PER_CORNER (0: a work-group per corner, 1: a work-item per corner)"
+#endif
+
+/* which corner this work-item serves, and its first pixel and stride over the box */
+#if ITEM_PER_CORNER
+#define CORNER() ((int)get_global_id(0))
+#define FIRST_PIXEL 0
+#define PIXEL_STRIDE 1
+#define REDUCE 0
+#else
+#define CORNER() ((int)get_group_id(0))
+#define FIRST_PIXEL ((int)get_local_id(0))
+#define PIXEL_STRIDE WG
+#define REDUCE (WG > 1)
 #endif
 
 #if REAL_DOUBLE
@@ -143,7 +162,7 @@ inline REAL junction(const junction_t *j, const REAL2 off, __constant const REAL
 /* Sum the first n lanes of acc over the work-group into out (n <= NLANE). */
 inline void reduce_lanes(REAL *acc, const int n, __local REAL *red, __global REAL *out)
 {
-#if WG == 1
+#if !REDUCE
     for (int a = 0; a < n; ++a)
         out[a] = acc[a];
 #else
@@ -165,16 +184,21 @@ inline void reduce_lanes(REAL *acc, const int n, __local REAL *red, __global REA
 /* Arguments:
  *   img     grey levels, h rows of w floats
  *   w, h    image size, pixels
+ *   n       number of corners
  *   par     NPAR REALs per corner (see the header)
  *   tab     the erf table, ERF_NINT rows of ERF_NCOEF REALs
  *   out     NLANE REALs per corner: H upper triangle, g, cost, sum of weights
  */
 __kernel __attribute__((reqd_work_group_size(WG, 1, 1)))
-void corner_normal(__global const float *img, const int w, const int h,
+void corner_normal(__global const float *img, const int w, const int h, const int n,
                    __global const REAL *par, __constant const REAL *tab, __global REAL *out)
 {
-    __local REAL red[WG == 1 ? 1 : NLANE * WG];
-    const int k = get_group_id(0);
+    __local REAL red[REDUCE ? NLANE * WG : 1];
+    const int k = CORNER();
+#if ITEM_PER_CORNER
+    if (k >= n)             /* the last work-group's spare work-items */
+        return;
+#endif
     __global const REAL *p = par + (size_t)k * NPAR;
     const int bh = box_half(p);
     const junction_t jn = junction_of(p);
@@ -182,7 +206,7 @@ void corner_normal(__global const float *img, const int w, const int h,
     #pragma unroll
     for (int a = 0; a < NLANE; ++a)
         acc[a] = (REAL)0;
-    for (int i = get_local_id(0); i < (2 * bh + 1) * (2 * bh + 1); i += WG) {
+    for (int i = FIRST_PIXEL; i < (2 * bh + 1) * (2 * bh + 1); i += PIXEL_STRIDE) {
         int2 pix;
         REAL2 off;
         const REAL wt = window_pixel(p, i, bh, w, h, &pix, &off);
@@ -207,16 +231,20 @@ void corner_normal(__global const float *img, const int w, const int h,
 
 /* As corner_normal, lanes 54 (cost) and 55 (sum of weights) alone; out: 2 REALs per corner. */
 __kernel __attribute__((reqd_work_group_size(WG, 1, 1)))
-void corner_cost(__global const float *img, const int w, const int h,
+void corner_cost(__global const float *img, const int w, const int h, const int n,
                  __global const REAL *par, __constant const REAL *tab, __global REAL *out)
 {
-    __local REAL red[WG == 1 ? 1 : 2 * WG];
-    const int k = get_group_id(0);
+    __local REAL red[REDUCE ? 2 * WG : 1];
+    const int k = CORNER();
+#if ITEM_PER_CORNER
+    if (k >= n)             /* the last work-group's spare work-items */
+        return;
+#endif
     __global const REAL *p = par + (size_t)k * NPAR;
     const int bh = box_half(p);
     const junction_t jn = junction_of(p);
     REAL acc[2] = {(REAL)0, (REAL)0};
-    for (int i = get_local_id(0); i < (2 * bh + 1) * (2 * bh + 1); i += WG) {
+    for (int i = FIRST_PIXEL; i < (2 * bh + 1) * (2 * bh + 1); i += PIXEL_STRIDE) {
         int2 pix;
         REAL2 off;
         const REAL wt = window_pixel(p, i, bh, w, h, &pix, &off);

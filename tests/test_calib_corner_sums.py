@@ -53,10 +53,11 @@ def _assert_sums_agree(got, want, rtol):
     np.testing.assert_allclose(c1, c0, rtol=rtol)
 
 
-@pytest.mark.parametrize("wg", [1, 16])
-def test_kernel_sums_match_the_float64_twin(views, engine, rng, wg):
-    eng = engine if wg == engine.wg else CornerSums(engine.device_info, wg=wg)
-    for v in views:
+@pytest.mark.parametrize("layout, wg", [("group", 1), ("group", 16), ("item", 8)])
+def test_kernel_sums_match_the_float64_twin(views, engine, rng, layout, wg):
+    eng = CornerSums(engine.device_info, layout=layout, wg=wg)
+    # twice over: a race in the work-group reduction shows up as sums that change
+    for v in views + views:
         theta, centre, radius = _state(v, rng)
         host, dev = HostSums(v.image), eng.bind(v.image)
         want = host.normal(theta, centre, radius)
@@ -143,6 +144,8 @@ def test_bad_input_is_refused(views, device):
         CornerSums(device, wg=3)
     with pytest.raises(ValueError, match="precision: expected one of"):
         CornerSums(device, precision="half")
+    with pytest.raises(ValueError, match="layout: expected one of 'group', 'item'"):
+        CornerSums(device, layout="warp")
     pytest.importorskip("cv2")
     from gpudist.calib import find_chessboard
     with pytest.raises(ValueError, match="fit_on: expected one of 'auto', 'device', 'host'"):

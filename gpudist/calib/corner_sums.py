@@ -12,17 +12,18 @@ from scipy.special import erf
 
 from .._checks import choice
 from ..cl.device import ENV_VAR, DeviceInfo, choose_device
-from ..cl.engine import Engine
+from ..cl.engine import Engine, round_up
 from ..fit.moments import work_group_size
 from .corners import as_grey
 
 #: REALs per corner: parameters in, lanes out (kernels/corners.cl)
 NPAR, NLANE = 16, 56
-#: work-group size: work-group k serves corner k. On PoCL (CPU) one work-item per corner is
-#: fastest (kernel 3.1 ms for 156 corners against 7.8 ms with 16 and 12 ms with 64, shared
-#: machine); on other devices WG_OTHER work-items share a corner (not measured here)
-WG_CPU, WG_OTHER = 1, 32
+#: default layouts and work-group sizes (see bench/bench_corners.py --layouts)
+LAYOUT_CPU, WG_CPU, LAYOUT_OTHER, WG_OTHER = "group", 1, "group", 32
 PRECISIONS = ("auto", "float64", "float32")
+#: "group": a work-group per corner, its work-items sharing the pixels; "item": a work-item
+#: per corner, ``wg`` corners per work-group
+LAYOUTS = ("group", "item")
 _UPPER = np.triu_indices(9)
 #: the kernel's erf table: ERF_NINT intervals of ERF_WIDTH from 0, ERF_NCOEF coefficients each
 #: (|erf - scipy's| < 2e-15, |erf' - 2 exp(-x^2) / sqrt(pi)| < 3e-13; erf = sign(x) beyond 6)
@@ -64,14 +65,20 @@ class CornerSums(Engine):
     precision : {"auto", "float64", "float32"}
         Maths and sums on the device: "auto" is float64 where the device has cl_khr_fp64,
         else float32 (about 1e-3 px from the float64 corners; see bench/bench_corners.py).
+    layout : {"group", "item"} or None
+        A work-group per corner or a work-item per corner (LAYOUTS); default LAYOUT_CPU on CPU
+        devices, else LAYOUT_OTHER.
     wg : int or None
         Work-group size (1 or a power of two); default WG_CPU on CPU devices, else WG_OTHER;
-        lowered to fit local memory.
+        with the "group" layout lowered to fit local memory.
     """
 
-    def __init__(self, device=None, profile=False, precision="auto", wg=None):
+    def __init__(self, device=None, profile=False, precision="auto", layout=None, wg=None):
         super().__init__(device=device, profile=profile)
         choice(precision, "precision", PRECISIONS)
+        cpu = self.device_info.kind == "CPU"
+        self.layout = choice((LAYOUT_CPU if cpu else LAYOUT_OTHER) if layout is None else layout,
+                             "layout", LAYOUTS)
         if precision == "float64":
             self.require_fp64("float64 corner sums")
         self.fp64 = self.has_fp64 if precision == "auto" else precision == "float64"
@@ -91,6 +98,7 @@ class CornerSums(Engine):
 
     def _kernel(self, name):
         return self.kernel("corners.cl", name, REAL_DOUBLE=int(self.fp64), WG=self.wg,
+                           ITEM_PER_CORNER=int(self.layout == "item"),
                            ERF_NCOEF=ERF_NCOEF, ERF_NINT=ERF_NINT, ERF_INV_WIDTH=1 / ERF_WIDTH)
 
     def bind(self, image):
@@ -135,8 +143,9 @@ class _BoundSums:
         params = self._params(theta, centre, radius)          # alive until the read below
         cl.enqueue_copy(eng.queue, par, params, is_blocking=False)
         h, w = self.shape
-        eng.run(eng._kernel(name), (n * eng.wg,), (eng.wg,), self.image, np.int32(w),
-                np.int32(h), par, eng._erf, buf)
+        size = round_up(n, eng.wg) if eng.layout == "item" else n * eng.wg
+        eng.run(eng._kernel(name), (size,), (eng.wg,), self.image, np.int32(w), np.int32(h),
+                np.int32(n), par, eng._erf, buf)
         cl.enqueue_copy(eng.queue, out, buf)
         return out.astype(np.float64)
 
