@@ -1,7 +1,8 @@
 """Camera calibration and the camera map: gpudist against OpenCV in one process, interleaved.
 
-Workloads: calibrate() vs cv2.calibrateCamera on the same detected chessboard corners (OpenCV's
-left*.jpg, 9x6) and on synthetic views; the camera map build (Undistorter with a CameraModel:
+Workloads: the chessboard corner fit per image, host vs device (bench_corners.fit_timing: a
+left*.jpg and a Bouguet image, interleaved medians); calibrate() vs cv2.calibrateCamera on the
+same detected chessboard corners (OpenCV's left*.jpg, 9x6) and on synthetic views; the camera map build (Undistorter with a CameraModel:
 kernels/camera_map.cl, queue.finish() inside) vs cv2.initUndistortRectifyMap (float32 maps);
 per-frame undistortion vs cv2.remap with the same map. Results are checked before they count.
 
@@ -93,7 +94,11 @@ def main():
     cv2.setNumThreads(args.threads)
     results = {"threads": args.threads, "cases": {}, "env": environment()}
 
-    # -- calibration -------------------------------------------------------------------------
+    # -- the corner fit, then calibration ------------------------------------------------------
+    if DATA.is_dir():
+        from bench_corners import fit_timing
+        print("\ncorner fit per image, host vs device (medians of interleaved runs)")
+        results["cases"]["corner_fit"] = fit_timing(n_images=1, repeats=args.rounds)
     results["cases"].update(bench_calibrate(args.rounds))
 
     # -- the camera map and per-frame undistortion --------------------------------------------

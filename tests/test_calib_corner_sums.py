@@ -150,3 +150,17 @@ def test_bad_input_is_refused(views, device):
     from gpudist.calib import find_chessboard
     with pytest.raises(ValueError, match="fit_on: expected one of 'auto', 'device', 'host'"):
         find_chessboard(img, (6, 4), fit_on="gpu")
+
+
+def test_fit_sums_falls_back_to_the_host_only_when_auto(monkeypatch):
+    import gpudist.calib.corner_sums as cs
+    from gpudist.calib.targets import fit_sums
+    from gpudist.errors import DeviceError
+
+    def no_device(device=None):
+        raise DeviceError("no OpenCL device")
+    monkeypatch.setattr(cs, "corner_sums", no_device)
+    assert fit_sums("auto") is HostSums and fit_sums("host") is HostSums
+    assert fit_sums("device", refine="opencv") is None
+    with pytest.raises(DeviceError, match="no OpenCL device"):
+        fit_sums("device")

@@ -1,6 +1,7 @@
 """Camera calibration from a planar target: homographies, Zhang's closed form, refinement,
 projection matrices by DLT on undistorted points, chessboard detection. Host maths only
-(images.py hands the undistortion of image files to the Undistorter)."""
+(images.py hands the undistortion of image files to the Undistorter; the corner fit's sums may
+run on the device, corner_sums.py)."""
 from .calibrate import calibrate
 from .images import calibrate_images, parse_board, parse_markers, undistort_images
 from .result import CalibrationResult

@@ -11,7 +11,6 @@ from .._checks import choice
 from .._optional import require
 from ..imageio import read_image
 from ..errors import DeviceError
-from .corner_sums import corner_sums
 from .corners import HostSums, refine_corners
 from .partial import detect_partial
 
@@ -92,8 +91,9 @@ def fit_sums(fit_on, refine="fit"):
     if fit_on == "host":
         return HostSums
     try:
+        from .corner_sums import corner_sums        # OpenCL only when the device is asked for
         engine = corner_sums()
-    except DeviceError:
+    except (DeviceError, ImportError):
         if fit_on == "device":
             raise
         return HostSums
