@@ -181,19 +181,12 @@ inline void reduce_lanes(REAL *acc, const int n, __local REAL *red, __global REA
 #endif
 }
 
-/* Arguments:
- *   img     grey levels, h rows of w floats
- *   w, h    image size, pixels
- *   n       number of corners
- *   par     NPAR REALs per corner (see the header)
- *   tab     the erf table, ERF_NINT rows of ERF_NCOEF REALs
- *   out     NLANE REALs per corner: H upper triangle, g, cost, sum of weights
- */
-__kernel __attribute__((reqd_work_group_size(WG, 1, 1)))
-void corner_normal(__global const float *img, const int w, const int h, const int n,
-                   __global const REAL *par, __constant const REAL *tab, __global REAL *out)
+/* The lanes of corner k (all NLANE when `full`, else lanes 54 and 55 alone, the model's value
+ * without J) summed over its window into out (NLANE or 2 REALs). */
+inline void corner_lanes(__global const float *img, const int w, const int h, const int n,
+                         __global const REAL *par, __constant const REAL *tab, const int full,
+                         __local REAL *red, __global REAL *out)
 {
-    __local REAL red[REDUCE ? NLANE * WG : 1];
     const int k = CORNER();
 #if ITEM_PER_CORNER
     if (k >= n)             /* the last work-group's spare work-items */
@@ -213,46 +206,49 @@ void corner_normal(__global const float *img, const int w, const int h, const in
         if (wt == (REAL)0)
             continue;
         REAL J[9];
-        const REAL r = (REAL)img[(size_t)pix.y * w + pix.x] - junction(&jn, off, tab, J);
-        int lane = 0;
-        #pragma unroll
-        for (int a = 0; a < 9; ++a) {
-            const REAL wa = wt * J[a];
+        const REAL r = (REAL)img[(size_t)pix.y * w + pix.x] - junction(&jn, off, tab,
+                                                                       full ? J : 0);
+        if (full) {
+            int lane = 0;
             #pragma unroll
-            for (int b = a; b < 9; ++b)
-                acc[lane++] += wa * J[b];
-            acc[NH + a] += wa * r;
+            for (int a = 0; a < 9; ++a) {
+                const REAL wa = wt * J[a];
+                #pragma unroll
+                for (int b = a; b < 9; ++b)
+                    acc[lane++] += wa * J[b];
+                acc[NH + a] += wa * r;
+            }
         }
         acc[54] += wt * r * r;
         acc[55] += wt;
     }
-    reduce_lanes(acc, NLANE, red, out + (size_t)k * NLANE);
+    if (full)
+        reduce_lanes(acc, NLANE, red, out + (size_t)k * NLANE);
+    else
+        reduce_lanes(acc + 54, 2, red, out + (size_t)k * 2);
 }
 
-/* As corner_normal, lanes 54 (cost) and 55 (sum of weights) alone; out: 2 REALs per corner. */
+/* Arguments (both kernels):
+ *   img     grey levels, h rows of w floats
+ *   w, h    image size, pixels
+ *   n       number of corners
+ *   par     NPAR REALs per corner (see the header)
+ *   tab     the erf table, ERF_NINT rows of ERF_NCOEF REALs
+ *   out     corner_normal: NLANE REALs per corner (H upper triangle, g, cost, sum of weights);
+ *           corner_cost: 2 REALs per corner (cost, sum of weights)
+ */
+__kernel __attribute__((reqd_work_group_size(WG, 1, 1)))
+void corner_normal(__global const float *img, const int w, const int h, const int n,
+                   __global const REAL *par, __constant const REAL *tab, __global REAL *out)
+{
+    __local REAL red[REDUCE ? NLANE * WG : 1];
+    corner_lanes(img, w, h, n, par, tab, 1, red, out);
+}
+
 __kernel __attribute__((reqd_work_group_size(WG, 1, 1)))
 void corner_cost(__global const float *img, const int w, const int h, const int n,
                  __global const REAL *par, __constant const REAL *tab, __global REAL *out)
 {
     __local REAL red[REDUCE ? 2 * WG : 1];
-    const int k = CORNER();
-#if ITEM_PER_CORNER
-    if (k >= n)             /* the last work-group's spare work-items */
-        return;
-#endif
-    __global const REAL *p = par + (size_t)k * NPAR;
-    const int bh = box_half(p);
-    const junction_t jn = junction_of(p);
-    REAL acc[2] = {(REAL)0, (REAL)0};
-    for (int i = FIRST_PIXEL; i < (2 * bh + 1) * (2 * bh + 1); i += PIXEL_STRIDE) {
-        int2 pix;
-        REAL2 off;
-        const REAL wt = window_pixel(p, i, bh, w, h, &pix, &off);
-        if (wt == (REAL)0)
-            continue;
-        const REAL r = (REAL)img[(size_t)pix.y * w + pix.x] - junction(&jn, off, tab, 0);
-        acc[0] += wt * r * r;
-        acc[1] += wt;
-    }
-    reduce_lanes(acc, 2, red, out + (size_t)k * 2);
+    corner_lanes(img, w, h, n, par, tab, 0, red, out);
 }

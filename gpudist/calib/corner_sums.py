@@ -2,8 +2,6 @@
 fit (normal equations and costs) on the OpenCL device; the fit itself stays on the host
 (:func:`gpudist.calib.corners.refine_corners` with ``sums=CornerSums().bind``)."""
 import functools
-import os
-import threading
 
 import numpy as np
 import pyopencl as cl
@@ -11,8 +9,7 @@ from numpy.polynomial import chebyshev
 from scipy.special import erf
 
 from .._checks import choice
-from ..cl.device import ENV_VAR, DeviceInfo, choose_device
-from ..cl.engine import Engine, round_up
+from ..cl.engine import Engine, round_up, thread_engine
 from ..fit.moments import work_group_size
 from .corners import as_grey
 
@@ -163,17 +160,7 @@ class _BoundSums:
         return out[:, 0], out[:, 1]
 
 
-_engines = threading.local()
-
-
 def corner_sums(device=None):
     """The calling thread's :class:`CornerSums` for ``device`` (as for
     :class:`gpudist.cl.Engine`), created on first use and reused."""
-    cache = _engines.__dict__.setdefault("cache", {})
-    key = ((device.platform_index, device.device_index) if isinstance(device, DeviceInfo)
-           else (device, os.environ.get(ENV_VAR)))
-    eng = cache.get(key)
-    if eng is None:
-        info = device if isinstance(device, DeviceInfo) else choose_device(device)
-        eng = cache[key] = CornerSums(info)
-    return eng
+    return thread_engine(CornerSums, device)

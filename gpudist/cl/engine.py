@@ -3,18 +3,20 @@
 After silx's ``OpenclProcessing``: the subclasses (Undistorter, LineMoments, ...) keep their device
 buffers resident and call their kernels through this layer; none of them creates contexts.
 """
+import os
 import threading
 
 import numpy as np
 import pyopencl as cl
 
 from ..errors import DeviceError
-from .device import DeviceInfo, choose_device
+from .device import ENV_VAR, DeviceInfo, choose_device
 from .program import build_program
 
 _contexts = {}
 _contexts_lock = threading.Lock()
 _thread_kernels = threading.local()
+_thread_engines = threading.local()
 
 
 def default_context(device=None):
@@ -128,3 +130,17 @@ class Engine:
 def round_up(n, multiple):
     """Smallest multiple of ``multiple`` that is >= n."""
     return (int(n) + multiple - 1) // multiple * multiple
+
+
+def thread_engine(cls, device=None):
+    """The calling thread's engine of class ``cls`` (an Engine taking the device first) for
+    ``device`` (as for :class:`Engine`; None: ``$GPUDIST_DEVICE`` or the default), created on
+    first use and reused by every later call with the same class and device."""
+    cache = _thread_engines.__dict__.setdefault("cache", {})
+    key = (cls, (device.platform_index, device.device_index) if isinstance(device, DeviceInfo)
+           else (device, os.environ.get(ENV_VAR)))
+    eng = cache.get(key)
+    if eng is None:
+        info = device if isinstance(device, DeviceInfo) else choose_device(device)
+        eng = cache[key] = cls(info)
+    return eng

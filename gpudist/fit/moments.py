@@ -1,8 +1,6 @@
 """LineMoments, the engine of kernels/moments.cl: per-line moments of a LineSet's corrected
 points (or of the algebraic step's basis features) and the energies formed from them."""
 import numbers
-import os
-import threading
 import weakref
 from dataclasses import dataclass, field
 
@@ -11,8 +9,7 @@ import pyopencl as cl
 import pyopencl.cltypes as cltypes
 
 from .._checks import as_finite_vector, choice
-from ..cl.device import ENV_VAR, DeviceInfo, choose_device
-from ..cl.engine import Engine
+from ..cl.engine import Engine, thread_engine
 from ..models.radial import RadialModel
 from .energy import ENERGY_KINDS, energy_from_cov, line_rms
 from .lineset import LineSet
@@ -180,18 +177,8 @@ class LineMoments(Engine):
         return out
 
 
-_engines = threading.local()
-
-
 def line_moments(device=None):
     """The calling thread's :class:`LineMoments` engine for ``device`` (as for
     :class:`gpudist.cl.Engine`; None: ``$GPUDIST_DEVICE`` or the default), created on first
     use and reused by every later call with the same device."""
-    cache = _engines.__dict__.setdefault("cache", {})
-    key = ((device.platform_index, device.device_index) if isinstance(device, DeviceInfo)
-           else (device, os.environ.get(ENV_VAR)))
-    eng = cache.get(key)
-    if eng is None:
-        info = device if isinstance(device, DeviceInfo) else choose_device(device)
-        eng = cache[key] = LineMoments(info)
-    return eng
+    return thread_engine(LineMoments, device)
