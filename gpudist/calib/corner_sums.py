@@ -61,7 +61,8 @@ class CornerSums(Engine):
         As for :class:`gpudist.cl.Engine`.
     precision : {"auto", "float64", "float32"}
         Maths and sums on the device: "auto" is float64 where the device has cl_khr_fp64,
-        else float32 (about 1e-3 px from the float64 corners; see bench/bench_corners.py).
+        else float32 (corners within 1e-4 px of float64's on the views measured, but its
+        noisy costs leave some corners unconverged; see tests/test_calib_corner_sums.py).
     layout : {"group", "item"} or None
         A work-group per corner or a work-item per corner (LAYOUTS); default LAYOUT_CPU on CPU
         devices, else LAYOUT_OTHER.
@@ -83,15 +84,13 @@ class CornerSums(Engine):
         if wg is not None and (isinstance(wg, bool) or not isinstance(wg, int) or wg < 1
                                or wg & (wg - 1)):
             raise ValueError(f"wg: expected 1 or a power of two, got {wg!r}")
-        # local memory: NLANE REALs per work-item (work_group_size counts 8-byte lanes)
         self._erf = self.to_device(erf_table().astype(self.real))
-        self.wg = work_group_size(NLANE if self.fp64 else NLANE // 2,
-                                  self.device.local_mem_size,
-                                  min(self._default_wg() if wg is None else wg,
-                                      self.device.max_work_group_size))
-
-    def _default_wg(self):
-        return WG_CPU if self.device_info.kind == "CPU" else WG_OTHER
+        wg = min((WG_CPU if cpu else WG_OTHER) if wg is None else wg,
+                 self.device.max_work_group_size)
+        # local memory of the "group" layout's reduction: NLANE REALs per work-item
+        # (work_group_size counts 8-byte lanes)
+        lanes = 0 if self.layout == "item" else NLANE if self.fp64 else NLANE // 2
+        self.wg = work_group_size(lanes, self.device.local_mem_size, wg)
 
     def _kernel(self, name):
         return self.kernel("corners.cl", name, REAL_DOUBLE=int(self.fp64), WG=self.wg,
