@@ -39,9 +39,15 @@ def test_includes_are_inlined_once_with_line_directives():
 
 
 def test_every_kernel_file_builds():
+    from gpudist.calib.corner_sums import CornerSums
     _, ctx = default_context()
+    # files whose build options have no defaults (an #error names what is missing)
+    required = {"corners.cl": CornerSums().defines()}
     for path in sorted(kernels_dir().glob("*.cl")):
-        build_program(ctx, path.name)
+        build_program(ctx, path.name, required.get(path.name))
+    with pytest.raises(KernelBuildError, match="building corners.cl") as info:
+        build_program(ctx, "corners.cl")
+    assert "corners.cl needs REAL_DOUBLE" in info.value.log
 
 
 def test_program_cache_returns_same_program():

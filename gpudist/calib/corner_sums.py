@@ -92,10 +92,14 @@ class CornerSums(Engine):
         lanes = 0 if self.layout == "item" else NLANE if self.fp64 else NLANE // 2
         self.wg = work_group_size(lanes, self.device.local_mem_size, wg)
 
+    def defines(self):
+        """The build options of kernels/corners.cl for this engine (it has no defaults)."""
+        return {"REAL_DOUBLE": int(self.fp64), "WG": self.wg,
+                "ITEM_PER_CORNER": int(self.layout == "item"), "ERF_NCOEF": ERF_NCOEF,
+                "ERF_NINT": ERF_NINT, "ERF_INV_WIDTH": 1 / ERF_WIDTH}
+
     def _kernel(self, name):
-        return self.kernel("corners.cl", name, REAL_DOUBLE=int(self.fp64), WG=self.wg,
-                           ITEM_PER_CORNER=int(self.layout == "item"),
-                           ERF_NCOEF=ERF_NCOEF, ERF_NINT=ERF_NINT, ERF_INV_WIDTH=1 / ERF_WIDTH)
+        return self.kernel("corners.cl", name, **self.defines())
 
     def bind(self, image):
         """The sums over ``image`` ((h, w) real grey levels, sent once as float32): an object
