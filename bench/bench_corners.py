@@ -18,7 +18,7 @@
    with the fit on the host and on the device.
 
 Usage: python bench/bench_corners.py [--views N] [--real-only | --rendered-only |
-       --timing-only] [--images N] [--repeats N]
+       --timing-only | --layouts] [--images N] [--repeats N]
 """
 import argparse
 import re

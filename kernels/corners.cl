@@ -19,8 +19,9 @@
  *
  * erf (and its derivative) from a table of polynomials in t = |x| - (k + 1/2) / ERF_INV_WIDTH on
  * ERF_NINT intervals k of [0, ERF_NINT / ERF_INV_WIDTH), ERF_NCOEF coefficients each (lowest
- * first; built by the host, gpudist/calib/corner_sums.py), erf = sign(x) beyond: PoCL's erf
- * costs ten times more than the rest of a pixel.
+ * first; built by the host, gpudist/calib/corner_sums.py), erf = sign(x) beyond; erf' is the
+ * polynomial's derivative. Within 2e-15 of erf (3e-13 for erf'); PoCL's own double erf took
+ * 400 ns a call (exp 43 ns) on the shared 2-core CPU, most of a pixel's time.
  *
  * Needs (build options): REAL_DOUBLE (1: float64 maths and sums, needs cl_khr_fp64; 0: float32),
  * ERF_NCOEF, ERF_NINT, ERF_INV_WIDTH (the erf table's layout), ITEM_PER_CORNER, WG work-group

@@ -9,6 +9,9 @@ edges and a Gaussian blur). Any point-symmetric junction seen through a point-sy
 is fitted without bias because the window weights w(|p - c|) are symmetric about c at
 convergence. Parameters (cx, cy, a1, a2, s, A, m, gx, gy) by damped Gauss-Newton, vectorised
 over corners; weights w = (1 - r^2 / rho^2)^2 recomputed at each iterate (a fixed point).
+The per-pixel sums of each iterate (normal equations, costs) come from a ``sums`` object:
+HostSums here (numpy, float64; the twin of kernels/corners.cl), or the device's
+(gpudist.calib.corner_sums); the loop, the 9x9 solves and the verdicts stay here.
 """
 from dataclasses import dataclass
 
