@@ -138,10 +138,14 @@ class FrameResampler(Engine):
             found = (kernel, self._packed_map(), cltypes.make_int4(*(int(round(v)) for v in fill)),
                      PIX_PER_WI_U8)
         else:
-            kernel = self.kernel("remap.cl", "remap_generic", CHANNELS=channels,
+            # nearest: remap_generic, PIX_PER_WI pixels per work-item; linear and cubic:
+            # remap_taps, one
+            name, per_item = ("remap_generic", PIX_PER_WI) if self.interpolation == "nearest" \
+                else ("remap_taps", 1)
+            kernel = self.kernel("remap.cl", name, CHANNELS=channels,
                                  PIXEL_T=_PIXEL_TYPES[dtype], IS_FLOAT=int(dtype == np.float32),
-                                 INTERP=_INTERP_CODE[self.interpolation], PIX_PER_WI=PIX_PER_WI)
-            found = (kernel, (self.distortion_map.buffer,), cltypes.make_float4(*fill), PIX_PER_WI)
+                                 INTERP=_INTERP_CODE[self.interpolation], PIX_PER_WI=per_item)
+            found = (kernel, (self.distortion_map.buffer,), cltypes.make_float4(*fill), per_item)
         self._remap_setup[key] = found
         return found
 

@@ -16,7 +16,12 @@
  *   pack_map         the fixed-point map of the 8-bit linear path, from the float map
  *   remap_u8_linear  8-bit linear fast path on that map: integer weights in 2^-WEIGHT_BITS
  *                    units computed from the float map's exact fractions
- *   remap_generic    any PIXEL_T, any INTERP, on the float map, float32 arithmetic
+ *   remap_generic    any PIXEL_T, any INTERP, on the float map, float32 arithmetic (the
+ *                    nearest path; kept as the plain form of the resampling rule)
+ *   remap_taps       any PIXEL_T, INTERP 1 or 2, on the float map, float32 arithmetic: the
+ *                    linear and cubic paths, one output pixel per work-item, channels in the
+ *                    lanes of a float4 and, for footprints wholly inside the frame, no clamp
+ *                    and no mask
  * Convention: pixel (0, 0) is the centre of the top-left pixel; rows are contiguous, row
  * stride = w * CHANNELS elements.
  */
@@ -217,3 +222,113 @@ __kernel void remap_generic(__global const PIXEL_T *src, const int w_src, const 
         }
     }
 }
+
+
+/* ---- remap_taps: linear and cubic, channels in vector lanes ----
+ * Per output pixel: the float map's point (x, y), its integer part and exact float32
+ * fraction; a footprint of NTAP x NTAP taps from (bx, by) = (floor(x), floor(y)) - (NTAP/2 - 1).
+ * When the footprint lies inside the frame (the common case) each tap is one unaligned load of
+ * all channels (for 3 channels a 4-element load from the element before the tap, so that it
+ * never reads past the frame; the footprint at (0, 0) takes the other branch), with no
+ * clamps; otherwise taps outside weigh zero, their indices clamped, and the missing weight
+ * goes to the fill: sum_t w_t p_t + (1 - sum_t w_t) fill. PoCL's own vectoriser is kept out
+ * of the way: scalar code with isomorphic x / y chains gets SLP-packed into 2-lane vectors,
+ * which then block the work-group loop vectoriser, and its gathers were slower than this
+ * per-pixel SIMD anyway (bench/bench_undistort.py). */
+#if INTERP == 1 || INTERP == 2
+#define CAT_(a, b) a##b
+#define CAT(a, b) CAT_(a, b)
+#define PIXEL_MAXF ((float)(PIXEL_T)(-1))
+#if IS_FLOAT
+#define TO_PIXEL(v) (v)
+#define TO_PIXEL4(v) (v)
+#else
+/* round half to even (rint), saturate: convert_T_sat_rte without its per-lane branches */
+#define TO_PIXEL(v) ((PIXEL_T)(int)rint((v) < 0.0f ? 0.0f : ((v) > PIXEL_MAXF ? PIXEL_MAXF : (v))))
+#define TO_PIXEL4(v) CAT(convert_, CAT(PIXEL_T, 4))(convert_int4(rint(fmin(fmax((v), 0.0f), PIXEL_MAXF))))
+#endif
+#if CHANNELS == 1
+#define TAP_T float
+#define TAP_IN(p) ((float)*(p))
+#define TAP_CL(p) ((float)*(p))
+#define FILL_OF(f) ((f).x)
+#define STORE_PIXEL(v, o) (dst[o] = TO_PIXEL(v))
+#elif CHANNELS == 3
+#define TAP_T float4
+#define TAP_IN(p) convert_float4(vload4(0, (p) - 1).yzwx)
+#define TAP_CL(p) convert_float4((CAT(PIXEL_T, 4))(vload3(0, (p)), 0))
+#define FILL_OF(f) (f)
+#define STORE_PIXEL(v, o) vstore3(TO_PIXEL4(v).xyz, 0, dst + (o))
+#else
+#define TAP_T float4
+#define TAP_IN(p) convert_float4(vload4(0, (p)))
+#define TAP_CL(p) TAP_IN(p)
+#define FILL_OF(f) (f)
+#define STORE_PIXEL(v, o) vstore4(TO_PIXEL4(v), 0, dst + (o))
+#endif
+
+#if INTERP == 2
+#define TAPS 4
+#define TAP_WEIGHTS(t, w) \
+    w##0 = KEYS_FAR(t + 1.0f); w##1 = KEYS_NEAR(t); w##2 = KEYS_NEAR(1.0f - t); w##3 = KEYS_FAR(2.0f - t)
+#define ROW_SUM(LD, p, X) (wx0 * LD((p) + X(0)) + wx1 * LD((p) + X(1)) + wx2 * LD((p) + X(2)) \
+                           + wx3 * LD((p) + X(3)))
+#define FOOT_SUM(LD, P, X) (wy0 * ROW_SUM(LD, P(0), X) + wy1 * ROW_SUM(LD, P(1), X) \
+                            + wy2 * ROW_SUM(LD, P(2), X) + wy3 * ROW_SUM(LD, P(3), X))
+#else
+#define TAPS 2
+#define TAP_WEIGHTS(t, w) w##0 = 1.0f - t; w##1 = t; w##2 = 0.0f; w##3 = 0.0f
+#define ROW_SUM(LD, p, X) (wx0 * LD((p) + X(0)) + wx1 * LD((p) + X(1)))
+#define FOOT_SUM(LD, P, X) (wy0 * ROW_SUM(LD, P(0), X) + wy1 * ROW_SUM(LD, P(1), X))
+#endif
+/* tap k of the footprint: inside, offsets from its top-left q; at the border, clamped */
+#define X_IN(k) ((k) * CHANNELS)
+#define P_IN(k) (q + (k) * stride)
+#define X_CL(k) (cx##k)
+#define P_CL(k) (src + ry##k)
+/* clamped index and masked weight of tap k along one axis */
+#define CLAMP_TAP(k, b, n, w, c, unit) \
+    const int c##k = clamp((b) + (k), 0, (n) - 1) * (unit); \
+    w##k = ((uint)((b) + (k)) < (uint)(n)) ? w##k : 0.0f
+
+__kernel void remap_taps(__global const PIXEL_T *src, const int w_src, const int h_src,
+                         __global const float *map, __global PIXEL_T *dst,
+                         const int w_out, const int h_out, const float4 fill)
+{
+    /* the last work-item of a row may redo the row's last pixel: same value, no branch */
+    const int x = min((int)get_global_id(0), w_out - 1);
+    const int i = (int)get_global_id(1) * w_out + x;
+    float sx = map[2 * i], sy = map[2 * i + 1];
+    const int bad = !(sx - sx == 0.0f && sy - sy == 0.0f);       /* NaN or infinite */
+    const float lox = -8.0f, hix = (float)(w_src + 8), hiy = (float)(h_src + 8);
+    sx = bad ? lox : (sx < lox ? lox : (sx > hix ? hix : sx));
+    sy = bad ? lox : (sy < lox ? lox : (sy > hiy ? hiy : sy));
+    const float flx = floor(sx), fly = floor(sy);
+    const float tx = sx - flx, ty = sy - fly;       /* exact in float32 */
+    const int fx = (int)flx, fy = (int)fly;
+    float wx0, wx1, wx2, wx3, wy0, wy1, wy2, wy3;
+    TAP_WEIGHTS(tx, wx);
+    TAP_WEIGHTS(ty, wy);
+    const int bx = fx - (TAPS / 2 - 1), by = fy - (TAPS / 2 - 1);
+    const int stride = w_src * CHANNELS;
+    if (bx >= 0 && by >= 0 && (bx | by) != 0 && bx <= w_src - TAPS && by <= h_src - TAPS) {
+        __global const PIXEL_T *q = src + by * stride + bx * CHANNELS;
+        STORE_PIXEL(FOOT_SUM(TAP_IN, P_IN, X_IN), i * CHANNELS);
+        return;
+    }
+    CLAMP_TAP(0, bx, w_src, wx, cx, CHANNELS);
+    CLAMP_TAP(1, bx, w_src, wx, cx, CHANNELS);
+    CLAMP_TAP(0, by, h_src, wy, ry, stride);
+    CLAMP_TAP(1, by, h_src, wy, ry, stride);
+#if TAPS == 4
+    CLAMP_TAP(2, bx, w_src, wx, cx, CHANNELS);
+    CLAMP_TAP(3, bx, w_src, wx, cx, CHANNELS);
+    CLAMP_TAP(2, by, h_src, wy, ry, stride);
+    CLAMP_TAP(3, by, h_src, wy, ry, stride);
+#endif
+    const float wsum = (wx0 + wx1 + wx2 + wx3) * (wy0 + wy1 + wy2 + wy3);
+    const TAP_T fv = FILL_OF(fill);
+    const TAP_T v = bad ? fv : FOOT_SUM(TAP_CL, P_CL, X_CL) + (1.0f - wsum) * fv;
+    STORE_PIXEL(v, i * CHANNELS);
+}
+#endif
