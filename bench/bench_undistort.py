@@ -1,5 +1,6 @@
 """Per-frame undistortion and map-build time: gpudist on its OpenCL device against cv2.remap
-(same map, float32 and 16-bit fixed-point maps, linear, same thread count), the numpy reference,
+(same map, float32 and 16-bit fixed-point maps, linear, same thread count; uint16 and float32
+frames and uint8 cubic beside the uint8 linear headline), the numpy reference,
 and cv2.initUndistortRectifyMap for the map build (a radial and a camera model, from a new
 model to its map on the host). The device is GPUDIST_DEVICE's (default: a GPU if any).
 
@@ -13,6 +14,41 @@ import numpy as np
 from timing import environment, interleaved, medians, report, write_json
 
 SIZES = {"1080p": (1920, 1080), "4k": (3840, 2160)}
+
+
+def other_frames(cv2, gpudist, ref, model, size, frame8, m, mapx, mapy, m16, m16f, repeats):
+    """uint16 and float32 RGB frames (linear) and uint8 cubic against cv2.remap on the same map
+    (float32 and 16-bit maps); returns {case: medians and ratios}."""
+    w, h = size
+    rows = slice(0, h, 17)
+    cases = {"RGB uint16 linear": (frame8.astype(np.uint16) * 257, "linear", cv2.INTER_LINEAR),
+             "RGB float32 linear": (frame8.astype(np.float32) / 255, "linear",
+                                    cv2.INTER_LINEAR),
+             "RGB uint8 cubic": (frame8, "cubic", cv2.INTER_CUBIC)}
+    results = {}
+    for kind, (frame, interp, cv_interp) in cases.items():
+        u = gpudist.Undistorter(model, (w, h), interpolation=interp)
+        out = np.empty_like(frame)
+        u(frame, out=out)
+        exact = ref.remap(frame, m[rows].astype(np.float64), interp, 0)
+        if frame.dtype != np.float32:
+            exact = ref.to_dtype(exact, frame.dtype)
+        err = float(np.abs(out[rows].astype(np.float64) - exact).max())
+        assert err <= (1e-4 if frame.dtype == np.float32 else 1), (kind, err)
+        t = interleaved({
+            "gpudist": lambda: u(frame, out=out),
+            "cv2.remap float32 maps": lambda: cv2.remap(frame, mapx, mapy, cv_interp, dst=out,
+                                                        borderMode=cv2.BORDER_CONSTANT),
+            "cv2.remap 16-bit maps": lambda: cv2.remap(frame, m16, m16f, cv_interp, dst=out,
+                                                       borderMode=cv2.BORDER_CONSTANT)},
+            repeats=repeats)
+        med = medians(t)
+        report(f"{w}x{h} {kind}, per frame (max error vs float64: gpudist {err:.2g})", med,
+               baseline="gpudist")
+        results[kind] = {"frame_ms": med, "max_error": err,
+                         "ratio_vs_cv2_float": med["gpudist"] / med["cv2.remap float32 maps"],
+                         "ratio_vs_cv2_fixed": med["gpudist"] / med["cv2.remap 16-bit maps"]}
+    return results
 
 
 def main():
@@ -79,6 +115,8 @@ def main():
         med.update(medians(t_ref))
         report(f"{name} RGB uint8 linear, per frame (max error vs float64: gpudist {err_ours}, "
                f"cv2 {err_cv} grey levels)", med, baseline="gpudist")
+        other = other_frames(cv2, gpudist, ref, model, (w, h), frame, m, mapx, mapy, m16, m16f,
+                             args.repeats)
 
         # map build as a user meets it: a new model to its map on the host, everything
         # included, against cv2.initUndistortRectifyMap (a camera model) for both families
@@ -121,8 +159,11 @@ def main():
             / cv_ms,
             "ratio_map_camera_host_vs_cv2": medm["gpudist camera map, Undistorter(...).map"]
             / cv_ms,
-            "max_error_grey": {"gpudist": err_ours, "cv2": err_cv}}
+            "max_error_grey": {"gpudist": err_ours, "cv2": err_cv}, "other_frames": other}
         c = results["cases"][name]
+        for kind, o in other.items():
+            print(f"  ratios: {kind} {o['ratio_vs_cv2_float']:.2f}x cv2 float maps, "
+                  f"{o['ratio_vs_cv2_fixed']:.2f}x cv2 16-bit maps")
         print(f"  ratios: frame {c['ratio_vs_cv2_float']:.2f}x cv2 float maps, "
               f"{c['ratio_vs_cv2_fixed']:.2f}x cv2 16-bit maps; map build to the host "
               f"{c['ratio_map_radial_host_vs_cv2']:.2f}x (radial), "
