@@ -1,0 +1,55 @@
+"""remap_taps (kernels/remap.cl, the linear and cubic resampling of FrameResampler) on maps
+written by hand: source points one float32 step below an integer, where floor and fraction
+must be exact, and footprints at the frame's first pixel and edges."""
+import numpy as np
+import pyopencl as cl
+import pytest
+
+from gpudist import RadialModel, reference as ref
+from gpudist.maps import DistortionMap
+from gpudist.resample import FrameResampler
+
+SIZE = (1024, 12)        # wide: float32 steps near x = 1000 are 6e-5 px
+
+
+def _resampler_on(map_xy, interpolation, device, fill=0):
+    """A FrameResampler whose (identity) map is replaced by ``map_xy`` ((h, w, 2) float32)."""
+    dmap = DistortionMap(RadialModel((511.5, 5.5), [1.0]), SIZE, device=device)
+    dmap.finish()
+    cl.enqueue_copy(dmap.queue, dmap.buffer, np.ascontiguousarray(map_xy, np.float32))
+    dmap.finish()
+    return FrameResampler(dmap, interpolation, fill)
+
+
+def _below_integers(rng):
+    """Source points one float32 step below an integer (x + 16 in float32 rounds them up),
+    the rest anywhere in [-3, n + 2]."""
+    w, h = SIZE
+    pts = np.stack([rng.uniform(-3, w + 2, (h, w)), rng.uniform(-3, h + 2, (h, w))],
+                   -1).astype(np.float32)
+    ints = np.round(pts[::2]).astype(np.float32)
+    pts[::2] = np.nextafter(ints, np.float32(-np.inf))
+    pts[0, 0] = (0.25, 0.25)                             # the footprint at the first pixel
+    pts[0, 1] = (w - 1.0, h - 1.0)                       # the last pixel, exactly
+    return pts
+
+
+@pytest.mark.parametrize("interpolation", ["linear", "cubic"])
+@pytest.mark.parametrize("dtype, channels", [(np.uint16, 3), (np.float32, 1), (np.uint8, 4)])
+def test_fraction_just_below_an_integer_uses_the_floor_tap(interpolation, dtype, channels,
+                                                           rng, device):
+    w, h = SIZE
+    pts = _below_integers(rng)
+    res = _resampler_on(pts, interpolation, device, fill=7)
+    img = rng.random((h, w, channels))
+    frame = img.astype(np.float32) if dtype == np.float32 else (
+        img * np.iinfo(dtype).max).round().astype(dtype)
+    frame = frame[..., 0] if channels == 1 else frame
+    out = res(frame)
+    expect = ref.remap(frame, pts.astype(np.float64), interpolation, 7)
+    if dtype == np.float32:
+        np.testing.assert_allclose(out, expect, atol=2e-3 if interpolation == "cubic" else 1e-4)
+    else:
+        # noise of full contrast: a tap off by one float32 step of fraction would be 2 levels
+        diff = np.abs(out.astype(np.float64) - ref.to_dtype(expect, dtype))
+        assert diff.max() <= 1, f"max difference {diff.max()} levels"
