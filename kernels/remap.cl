@@ -2,8 +2,9 @@
  *
  * Taps outside the source frame, and every tap of an invalid (NaN) map entry, take the fill
  * value (constant border, like OpenCV's BORDER_CONSTANT): a source point at x = -0.3 blends
- * 70 % of pixel 0 with 30 % fill. All tap handling is branch-free (clamped indices, masked
- * weights).
+ * 70 % of pixel 0 with 30 % fill. Tap handling has no branch per tap: the 8-bit linear path
+ * folds the border into its packed weights, the others clamp indices and mask weights (and
+ * remap_taps skips both, with one branch per pixel, where the footprint is inside).
  *
  * Needs (build options, with defaults):
  *   CHANNELS   1, 3 or 4 interleaved channels                       (default 1)
@@ -226,15 +227,15 @@ __kernel void remap_generic(__global const PIXEL_T *src, const int w_src, const 
 
 /* ---- remap_taps: linear and cubic, channels in vector lanes ----
  * Per output pixel: the float map's point (x, y), its integer part and exact float32
- * fraction; a footprint of NTAP x NTAP taps from (bx, by) = (floor(x), floor(y)) - (NTAP/2 - 1).
- * When the footprint lies inside the frame (the common case) each tap is one unaligned load of
- * all channels (for 3 channels a 4-element load from the element before the tap, so that it
- * never reads past the frame; the footprint at (0, 0) takes the other branch), with no
+ * fraction; a footprint of TAPS x TAPS taps from (bx, by) = (floor(x), floor(y)) - (TAPS/2 - 1).
+ * When the footprint lies inside the frame (the common case) each tap is one unaligned vector
+ * load of all channels (for 3 channels a 4-element load from the element before the tap, so
+ * that it never reads past the frame; the footprint at (0, 0) takes the other branch), with no
  * clamps; otherwise taps outside weigh zero, their indices clamped, and the missing weight
- * goes to the fill: sum_t w_t p_t + (1 - sum_t w_t) fill. PoCL's own vectoriser is kept out
- * of the way: scalar code with isomorphic x / y chains gets SLP-packed into 2-lane vectors,
- * which then block the work-group loop vectoriser, and its gathers were slower than this
- * per-pixel SIMD anyway (bench/bench_undistort.py). */
+ * goes to the fill: sum_t w_t p_t + (1 - sum_t w_t) fill. On PoCL the vector types keep the
+ * work-group loop scalar (one pixel after the other, channels in SIMD lanes); widened across
+ * work-items instead (a scalar kernel), its per-channel gathers ran slower (measured, CPU
+ * time per 1080p frame). */
 #if INTERP == 1 || INTERP == 2
 #define CAT_(a, b) a##b
 #define CAT(a, b) CAT_(a, b)
