@@ -18,8 +18,9 @@ _PIXEL_TYPES = {np.dtype(np.uint8): "uchar", np.dtype(np.uint16): "ushort",
 _CHANNELS = (1, 3, 4)
 #: fixed-point bits of the 8-bit linear path's weights (2^-15: 0.02 grey levels at most)
 WEIGHT_BITS = 15
-#: output pixels per work-item of the 8-bit linear and of the generic resampling kernels, and
-#: their work-group width (tuned on PoCL with bench/bench_undistort.py)
+#: output pixels per work-item of the 8-bit linear and of the nearest (remap_generic) kernels,
+#: and the work-group width of all (tuned on PoCL with bench/bench_undistort.py); remap_taps
+#: (linear and cubic of the other types) takes one pixel per work-item
 PIX_PER_WI_U8 = 1
 PIX_PER_WI = 4
 LOCAL_X = 64
