@@ -18,8 +18,9 @@ _PIXEL_TYPES = {np.dtype(np.uint8): "uchar", np.dtype(np.uint16): "ushort",
 _CHANNELS = (1, 3, 4)
 #: fixed-point bits of the 8-bit linear path's weights (2^-15: 0.02 grey levels at most)
 WEIGHT_BITS = 15
-#: output pixels per work-item of the 8-bit linear and of the generic resampling kernels, and
-#: their work-group width (tuned on PoCL with bench/bench_undistort.py)
+#: output pixels per work-item of the 8-bit linear and of the nearest (remap_generic) kernels,
+#: and the work-group width of all (tuned on PoCL with bench/bench_undistort.py); remap_taps
+#: (linear and cubic of the other types) takes one pixel per work-item
 PIX_PER_WI_U8 = 1
 PIX_PER_WI = 4
 LOCAL_X = 64
@@ -138,10 +139,14 @@ class FrameResampler(Engine):
             found = (kernel, self._packed_map(), cltypes.make_int4(*(int(round(v)) for v in fill)),
                      PIX_PER_WI_U8)
         else:
-            kernel = self.kernel("remap.cl", "remap_generic", CHANNELS=channels,
+            # nearest: remap_generic, PIX_PER_WI pixels per work-item; linear and cubic:
+            # remap_taps, one
+            name, per_item = ("remap_generic", PIX_PER_WI) if self.interpolation == "nearest" \
+                else ("remap_taps", 1)
+            kernel = self.kernel("remap.cl", name, CHANNELS=channels,
                                  PIXEL_T=_PIXEL_TYPES[dtype], IS_FLOAT=int(dtype == np.float32),
-                                 INTERP=_INTERP_CODE[self.interpolation], PIX_PER_WI=PIX_PER_WI)
-            found = (kernel, (self.distortion_map.buffer,), cltypes.make_float4(*fill), PIX_PER_WI)
+                                 INTERP=_INTERP_CODE[self.interpolation], PIX_PER_WI=per_item)
+            found = (kernel, (self.distortion_map.buffer,), cltypes.make_float4(*fill), per_item)
         self._remap_setup[key] = found
         return found
 
