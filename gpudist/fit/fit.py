@@ -13,7 +13,7 @@ from ..framing import far_radius
 from ..models.radial import KINDS, RadialModel
 from . import algebraic
 from .lineset import LineSet
-from .measure import corner_shift, unit_model
+from .measure import corner_shift, corner_shift_gradient, unit_model
 from .moments import line_moments
 from .refine import LOSSES, distances_px, refine, refine_polished, robust_cost
 from .result import FitResult
@@ -339,9 +339,10 @@ def _verdict(prob, best):
                    "no invertible division model found")
         if not determined:
             model = RadialModel(best.algebraic.center, [1.0], kind=prob.kind, image_size=size)
-    shift = corner_shift(model, size)
-    shift_std = (shift_uncertainty(out, prob.exponents, best.scale, prob.kind, size)
-                 if best.usable else np.inf)
+    if best.usable:
+        shift, shift_std = shift_uncertainty(out, prob.exponents, best.scale, prob.kind, size)
+    else:
+        shift, shift_std = corner_shift(model, size), np.inf
     if determined and not shift_std < max(SHIFT_STD_MAX, SHIFT_STD_REL * shift):
         determined = False
         message = f"corner correction uncertain: {shift:.1f} +- {shift_std:.1f} px"
@@ -451,28 +452,22 @@ def fit_lines(lines, image_size, center=None, optimize_center=False, kind="polyn
 
 
 def shift_uncertainty(out, exponents, scale, kind, size):
-    """Standard error (pixels) of the corner shift of a refined model: the gradient of
-    :func:`corner_shift` in the refined parameters (normalised coefficients k', centre
-    offset), by central differences, through their line-clustered covariance ``out["cov"]``
-    (delta method)."""
+    """(corner shift, its standard error), pixels, of refine() output ``out``: the gradient
+    of :func:`corner_shift` in the refined parameters (normalised coefficients k', centre
+    offset; analytic, :func:`gpudist.fit.measure.corner_shift_gradient`) through their
+    line-clustered covariance ``out["cov"]`` (delta method)."""
     k = np.asarray(out["k"], dtype=np.float64)
     cov = np.asarray(out["cov"], dtype=np.float64)
+    model = RadialModel(out["center"], _pixel_coeffs(exponents, k, scale), kind=kind)
+    e = np.asarray(exponents, dtype=np.int64)
+    shift, grad_k, grad_c = corner_shift_gradient(model, size, int(e.max()) + 1)
     if not np.all(np.isfinite(cov)):
-        return np.inf
-    center = np.asarray(out["center"], dtype=np.float64)
-
-    def shift(p):
-        c = center + scale * p[k.size:] if p.size > k.size else center
-        return corner_shift(RadialModel(c, _pixel_coeffs(exponents, p[:k.size], scale),
-                                        kind=kind), size)
-
-    p0 = np.concatenate([k, np.zeros(cov.shape[0] - k.size)])
-    grad = np.empty(p0.size)
-    for i in range(p0.size):
-        step = np.zeros_like(p0)
-        step[i] = 1e-6 * max(1.0, abs(p0[i]))
-        grad[i] = (shift(p0 + step) - shift(p0 - step)) / (2.0 * step[i])
+        return shift, np.inf
+    # k_e = k'_e / A^e (pixel coefficients), c = c0 + A delta
+    grad = grad_k[e] / float(scale) ** e
+    if cov.shape[0] > k.size:
+        grad = np.concatenate([grad, grad_c * scale])
     if not np.all(np.isfinite(grad)):
-        return np.inf
+        return shift, np.inf
     var = float(grad @ cov @ grad)
-    return float(np.sqrt(var)) if np.isfinite(var) and var >= 0 else np.inf
+    return shift, (float(np.sqrt(var)) if np.isfinite(var) and var >= 0 else np.inf)

@@ -112,3 +112,38 @@ def corner_shift(model, size):
     pts = frame_boundary_points(size)
     shift = np.hypot(*(partners(model, pts) - pts).T)
     return float(np.max(shift)) if np.all(np.isfinite(shift)) else float("inf")
+
+
+def corner_shift_gradient(model, size, n_coeffs=None):
+    """:func:`corner_shift` and its gradient: (shift, d shift / d k_j for j < ``n_coeffs``
+    (default: the model's; coefficients of :func:`unit_model`, k_0 held at 1: entry 0 is 0),
+    d shift / d centre (2,)), pixels.
+
+    The shift of a frame point at radius R is R - g^-1(R) where the correction expands (g(R)
+    > R: its partner is its source, g(rho) = R) and R - g(R) elsewhere, g(r) = r F(r) the
+    unit model's undistorted radius; at the farthest-moving point (the max's argument) the
+    implicit function theorem gives d rho = -dg(rho) / g'(rho), and R moves with the centre
+    by -(x - c) / R. NaN gradients where the shift is inf."""
+    unit = unit_model(model)
+    pts = frame_boundary_points(size)
+    shift = np.hypot(*(partners(model, pts) - pts).T)
+    nk = unit.coeffs.size if n_coeffs is None else int(n_coeffs)
+    if not np.all(np.isfinite(shift)):
+        return float("inf"), np.full(nk, np.nan), np.full(2, np.nan)
+    i = int(np.argmax(shift))
+    rel = pts[i] - unit.center
+    big_r = float(np.hypot(*rel))
+    g_r = float(unit.undistorted_radius(big_r))
+    # r where g and its derivatives are taken: the source rho (expanding), else R itself
+    r = big_r - shift[i] if g_r > big_r else big_r
+    f, df = (float(v) for v in unit.correction(r))
+    dg = f + r * df                           # g' = (r F)'
+    powers = r ** np.arange(nk) * r           # d(r L) / dk_j = r^(j + 1); r / L: -F^2 that
+    dg_dk = powers if unit.kind == "polynomial" else -powers * f * f
+    dr_dc = -rel / big_r if big_r > 0 else np.zeros(2)
+    if g_r > big_r:                           # shift = R - rho, g(rho) = R
+        grad_k, grad_c = dg_dk / dg, dr_dc * (1.0 - 1.0 / dg)
+    else:                                     # shift = R - g(R)
+        grad_k, grad_c = -dg_dk, dr_dc * (1.0 - dg)
+    grad_k[0] = 0.0
+    return float(shift[i]), grad_k, grad_c
