@@ -184,22 +184,25 @@ class _Fitter:
         self.size, self.kind, self.free, self.loss = size, kind, optimize_center, loss
         self.min_lines = min_lines
 
-    def __call__(self, arrays, center, params, search="local", zoom=False, free=None):
+    def __call__(self, arrays, center, params, search="local", zoom=False, free=None,
+                 start=None):
         # unpolished: the rounds, folds and starts are compared with one another, and the
         # polish moves the model along what the lines leave loose
         return fit_lines(arrays, image_size=self.size, center=center,
                          optimize_center=self.free if free is None else free, kind=self.kind,
                          params=params, zoom=zoom, loss=self.loss, center_search=search,
-                         polish=False)
+                         polish=False, start=start)
 
-    def robust(self, arrays, scores, center, params, search="local"):
+    def robust(self, arrays, scores, center, params, search="local", start=None):
         """Fit, drop the outlying lines, refit (twice at most). Returns (fit, arrays, scores,
         number dropped). The grid search of the centre runs with k2 alone (GRID_ORDER: one
-        algebraic unknown, several times cheaper), the full order refined from its centre."""
+        algebraic unknown, several times cheaper), the full order refined from its centre.
+        ``start``: a warm start (a model fitted to nearly these lines) for the first fit;
+        the refits start from the fit before them."""
         if search == "grid" and self.free and tuple(params) != GRID_ORDER:
             center = self(arrays, center, GRID_ORDER, "grid").model.center
             search = "local"
-        fit = self(arrays, center, params, search)
+        fit = self(arrays, center, params, search, start=start)
         dropped = 0
         for _ in range(2):
             out = _outliers(fit.model, arrays)
@@ -209,7 +212,7 @@ class _Fitter:
             arrays = [arrays[i] for i in keep]
             scores = scores[keep]
             dropped += out.size
-            fit = self(arrays, fit.model.center, params)
+            fit = self(arrays, fit.model.center, params, start=fit.model)
         return fit, arrays, scores, dropped
 
 
@@ -219,15 +222,19 @@ def _folds(n_lines, folds=FOLDS):
     return [np.sort(order[i::folds]) for i in range(min(folds, n_lines))]
 
 
-def heldout(fitter, arrays, center, params):
+def heldout(fitter, arrays, center, params, start=None):
     """Straightness (source pixels) of each fold's lines under the model fitted to the
-    others, the centre held at ``center``: (RMS with the correction, RMS without)."""
+    others, the centre held at ``center``: (RMS with the correction, RMS without).
+    ``start``: a model fitted to all the lines, the folds' warm start (its centre replaced
+    by ``center``)."""
     after, before = [], []
+    if start is not None:
+        start = RadialModel(center, start.coeffs, kind=start.kind)
     for test in _folds(len(arrays)):
         train = np.setdiff1d(np.arange(len(arrays)), test)
         if train.size < 2:
             continue
-        fit = fitter([arrays[i] for i in train], center, params, free=False)
+        fit = fitter([arrays[i] for i in train], center, params, free=False, start=start)
         lines = [arrays[i] for i in test]
         after += measure.line_distances(fit.model, lines, source=True)
         before += measure.line_distances(None, lines, source=True)
@@ -349,11 +356,11 @@ def fit_image(image, kind="polynomial", optimize_center=True, params=None, zoom=
         return _no_lines(edge_sets, model, search, size, kind, n_found, min_lines, timings, t0)
     (fit, arrays, scores, dets, rounds), starts_note = _pick_run(runs, size)
     t1 = time.perf_counter()
-    chosen, orders = _choose_order(fitter, arrays, fit.model.center, params)
+    chosen, orders = _choose_order(fitter, arrays, fit.model.center, params, fit.model)
     h_after, h_before = orders[chosen]
     timings["held-out"] = (time.perf_counter() - t1) * 1e3
     t1 = time.perf_counter()
-    final = fitter(arrays, fit.model.center, chosen, zoom=zoom)
+    final = fitter(arrays, fit.model.center, chosen, zoom=zoom, start=fit.model)
     timings["final fit"] = (time.perf_counter() - t1) * 1e3
     final.heldout_after, final.heldout_before = h_after, h_before
     # equivalent runs that put the corners apart: the corner is known no better than that
@@ -371,13 +378,13 @@ def fit_image(image, kind="polynomial", optimize_center=True, params=None, zoom=
                     timings=timings)
 
 
-def _choose_order(fitter, arrays, center, params):
+def _choose_order(fitter, arrays, center, params, start=None):
     """The model order (``params``, or the one of ORDERS with the straightest held-out
     lines; a higher order must gain ORDER_GAIN) and {order: (held-out RMS with it, without
-    correction)} of those tried."""
+    correction)} of those tried. ``start``: the folds' warm start (:func:`heldout`)."""
     if params is not None:
-        return tuple(params), {tuple(params): heldout(fitter, arrays, center, params)}
-    orders = {order: heldout(fitter, arrays, center, order) for order in ORDERS}
+        return tuple(params), {tuple(params): heldout(fitter, arrays, center, params, start)}
+    orders = {order: heldout(fitter, arrays, center, order, start) for order in ORDERS}
     chosen = ORDERS[0]
     for order in ORDERS[1:]:
         if orders[order][0] < (1.0 - ORDER_GAIN) * orders[chosen][0]:
@@ -445,9 +452,12 @@ def _alternate(det, edge_sets, model, search, fitter, params, center, first_sear
         if len(arrays) < min_lines:
             break
         t1 = time.perf_counter()
+        # from the second round on, the fit starts from the model the lines were gathered
+        # under (warm: the lines barely change between rounds)
         start = center if rnd == 0 else model.center
         fit, arrays, scores, dropped = fitter.robust(arrays, scores, start, params,
-                                                     first_search if rnd == 0 else "local")
+                                                     first_search if rnd == 0 else "local",
+                                                     start=None if rnd == 0 else model)
         t_fit += time.perf_counter() - t1
         if not np.all(np.isfinite(fit.model.coeffs)):
             break

@@ -140,6 +140,7 @@ class _Problem:
     box: tuple = None           # the centre box (lo, hi), pixels, or None
     notes: list = field(default_factory=list)
     polish: bool = True
+    start: RadialModel = None   # the warm start (fit_lines' ``start``), or None
     centres_tried: int = 0
     nfev: int = 0
 
@@ -197,7 +198,7 @@ def _center_bound(value):
 
 
 def _problem(lines, image_size, center, optimize_center, kind, params, zoom, loss, device,
-             center_bound, center_search, polish):
+             center_bound, center_search, polish, start=None):
     """fit_lines' arguments checked (in this order: the messages name the first bad one)."""
     size = as_size(image_size, "image_size")
     kind = choice(kind, "kind", KINDS)
@@ -209,13 +210,16 @@ def _problem(lines, image_size, center, optimize_center, kind, params, zoom, los
         if not isinstance(value, (bool, np.bool_)):
             raise TypeError(f"{flag}: expected a bool, got {value!r}")
     bound = _center_bound(center_bound)
+    if start is not None and not (isinstance(start, RadialModel) and start.kind == kind):
+        raise TypeError(f"start: expected a {kind} RadialModel or None, got {start!r}")
     ls = lines if isinstance(lines, LineSet) else LineSet(lines)
     points_in_frame(ls.points, size, "lines")
     w, h = size
     mid = np.array([(w - 1) / 2.0, (h - 1) / 2.0])
     c0 = mid if center is None else as_finite_vector(center, "center", length=2)
+    c0 = c0 if start is None else start.center.copy()
     prob = _Problem(ls, line_moments(device), size, kind, loss, exponents,
-                    bool(optimize_center), center_search, c0, polish=bool(polish))
+                    bool(optimize_center), center_search, c0, polish=bool(polish), start=start)
     if optimize_center and bound is not None:
         prob.box = (mid - bound * np.array([w, h]), mid + bound * np.array([w, h]))
         inside = np.clip(c0, *prob.box)
@@ -231,6 +235,9 @@ def _algebraic_candidates(prob):
     """The algebraic step at every centre tried (the coarse grid when the centre is free and
     searched so, else the start alone), best score first."""
     c0 = prob.c0
+    if prob.start is not None:
+        prob.centres_tried = 1
+        return [_warm_candidate(prob)]
     if prob.optimize_center and prob.center_search == "grid":
         step = min(prob.size) / 16.0
         offs = (np.arange(CENTER_GRID) - (CENTER_GRID - 1) / 2) * step
@@ -243,12 +250,31 @@ def _algebraic_candidates(prob):
     return sorted((_algebraic_at(prob, c) for c in centres), key=lambda t: t.score)
 
 
+def _warm_candidate(prob):
+    """The Candidate of the warm start ``prob.start`` (at the start of the centre box): its
+    coefficients at the powers fitted, normalised (k'_e = k_e A^e, k_0 = 1), the others
+    dropped; the refinement starts from it (no algebraic step)."""
+    center = prob.c0
+    d = prob.ls.points - center
+    scale = float(np.sqrt(np.mean(np.sum(d * d, axis=1))))     # RMS radius A (seed sec. 5)
+    scale = scale if scale > 0 else 1.0
+    k = np.asarray(prob.start.coeffs, dtype=np.float64)
+    k = k / k[0]
+    theta = np.array([1.0] + [k[e] * scale ** e if e < k.size else 0.0
+                              for e in prob.exponents])
+    model = RadialModel(center, _pixel_coeffs(prob.exponents, theta[1:], scale),
+                        kind=prob.kind, image_size=prob.size)
+    solve = algebraic.AlgebraicResult(theta, np.nan, True, "warm start", 0, 0)
+    # always refined: the score (inf: refused) only orders the algebraic candidates
+    return Candidate(0.0, model, model, solve, scale)
+
+
 def _refined(prob, cand, free):
     """The least-squares refinement (coefficients, and the centre when ``free``) started from
     algebraic Candidate ``cand``: a new Candidate scored by its source-pixel distances."""
     c, scale, exponents = cand.algebraic.center, cand.scale, prob.exponents
     k_start = cand.solve.theta[1:].copy()
-    if prob.kind == "division":
+    if prob.kind == "division" and prob.start is None:
         k_pix = division_from_polynomial(cand.algebraic, far_radius(c, prob.size), exponents)
         k_start = k_pix * scale ** np.array(exponents, dtype=np.float64)
     out = refine(prob.ls.points, prob.ls.offsets, c, scale, exponents, k_start, kind=prob.kind,
@@ -372,7 +398,7 @@ def _nothing_determined(prob, first, before, timings, t_start):
 
 def fit_lines(lines, image_size, center=None, optimize_center=False, kind="polynomial",
               params=(2, 4), zoom=True, loss="linear", device=None, center_bound=CENTER_BOUND,
-              center_search="grid", polish=True):
+              center_search="grid", polish=True, start=None):
     """Estimate a radial distortion model from points on straight lines.
 
     >>> res = fit_lines(read_lines("lines.txt"), image_size=(1072, 712),
@@ -416,6 +442,11 @@ def fit_lines(lines, image_size, center=None, optimize_center=False, kind="polyn
     polish : bool
         With the linear loss, keep of the models within 0.05 % of the least-squares source
         RMS the straightest in undistorted pixels (:func:`gpudist.fit.refine.polish`).
+    start : RadialModel or None
+        A warm start: the refinement starts from this model (of ``kind``; its centre replaces
+        ``center``, its coefficients at powers outside ``params`` are dropped) instead of the
+        algebraic step and the centre search -- for a fit of nearly the lines a previous fit
+        saw (the rounds of :func:`gpudist.fit_image`, its outlier refits and held-out folds).
 
     Returns
     -------
@@ -423,7 +454,7 @@ def fit_lines(lines, image_size, center=None, optimize_center=False, kind="polyn
     """
     t_start = time.perf_counter()
     prob = _problem(lines, image_size, center, optimize_center, kind, params, zoom, loss,
-                    device, center_bound, center_search, polish)
+                    device, center_bound, center_search, polish, start)
     identity = RadialModel(prob.c0, [1.0], image_size=prob.size)
     before = prob.engine.energies(prob.ls, identity)
     timings = {"setup": (time.perf_counter() - t_start) * 1e3}
