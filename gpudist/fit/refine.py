@@ -193,40 +193,36 @@ class _Projected:
     def _derivatives(self, p):
         """(distance n . v (N,), magnification m (N,), d distance / dp (N, P'), dm / dp)."""
         k, d, r, rp, lr, v, tl, nl, lo, hi = self._state(p)
-        # du/dp_j for every point: (N, P, 2)
-        cols = []
-        if self.kind == "polynomial":
-            cols.extend(rp[:, j, None] * d for j in range(self.nk))          # r^e d
-        else:
-            cols.extend(-(rp[:, j] / lr ** 2)[:, None] * d for j in range(self.nk))
-        if self.nc:
-            # L'(r) / r = sum_j e_j k_j r^(e_j - 2); where r = 0, d = 0 and the term vanishes
-            dl_r = ((rp * self.e) @ k) / np.where(r > 0, r * r, 1.0)
-            for axis in (0, 1):
-                unit = np.zeros(2)
-                unit[axis] = 1.0
-                if self.kind == "polynomial":      # du/d delta = -(L I + (L'/r) d d^T)
-                    cols.append(-(lr[:, None] * unit + (dl_r * d[:, axis])[:, None] * d))
-                else:                              # du/d delta = -(I/L - L'/(r L^2) d d^T)
-                    cols.append(-(unit / lr[:, None]
-                                  - (dl_r / lr ** 2 * d[:, axis])[:, None] * d))
-        du = np.stack(cols, axis=1)
-        du = du - self._per_point(self._wmean(du))                   # d(u - ubar)
         tp, npp = self._per_point(tl), self._per_point(nl)
         nv = np.sum(npp * v, axis=1)
         tv = np.sum(tp * v, axis=1)
-        t_du = np.einsum("nc,npc->np", tp, du)
-        n_du = np.einsum("nc,npc->np", npp, du)
+        # t . du/dp_j and n . du/dp_j for every point (N, P'), du/dp_j formed along t and n
+        # only (t, n are constant along a line, so t . d(u - ubar) = t . du - wmean(t . du))
+        td, nd = np.sum(tp * d, axis=1), np.sum(npp * d, axis=1)
+        if self.kind == "polynomial":
+            radial = rp                                                   # du = r^e d
+        else:
+            radial = -rp / (lr ** 2)[:, None]                             # du = -r^e / L^2 d
+        t_cols, n_cols = [radial * td[:, None]], [radial * nd[:, None]]
+        if self.nc:
+            # L'(r) / r = sum_j e_j k_j r^(e_j - 2); where r = 0, d = 0 and the term vanishes
+            dl_r = ((rp * self.e) @ k) / np.where(r > 0, r * r, 1.0)
+            # du/d delta_a = -(L e_a + (L'/r) d_a d) (polynomial), -(e_a / L - L'/(r L^2) d_a d)
+            iso, aniso = (lr, dl_r) if self.kind == "polynomial" else (1.0 / lr,
+                                                                        -dl_r / lr ** 2)
+            for axis in (0, 1):
+                t_cols.append(-(iso * tp[:, axis] + aniso * d[:, axis] * td)[:, None])
+                n_cols.append(-(iso * npp[:, axis] + aniso * d[:, axis] * nd)[:, None])
+        both = np.hstack(t_cols + n_cols)
+        both = both - self._per_point(self._wmean(both))                 # d(u - ubar)
+        t_du, n_du = np.hsplit(both, 2)
         gap = lo - hi
         gap = np.where(gap < 0, gap, -1e-300)
         # dn_l = t_l (t^T dS n) / (lambda_min - lambda_max), dS = wmean(dv v^T + v dv^T)
         coef = self._wmean(t_du * nv[:, None] + tv[:, None] * n_du) / gap[:, None]
         jd = self._per_point(coef) * tv[:, None] + n_du               # d(distance)/dp
         # d(dist / m) = jd / m - dist dm / m^2; dL/dk_j = r^e_j, dL/d delta = -(L'/r) d
-        dlp = [rp[:, j] for j in range(self.nk)]
-        if self.nc:
-            dlp += [-dl_r * d[:, 0], -dl_r * d[:, 1]]
-        dl = np.stack(dlp, axis=1)
+        dl = rp if not self.nc else np.hstack([rp, -dl_r[:, None] * d])
         if self.kind == "polynomial":
             return nv, lr, jd, dl
         return nv, 1.0 / lr, jd, -dl / (lr ** 2)[:, None]
