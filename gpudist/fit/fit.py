@@ -39,6 +39,11 @@ ZOOM_SAMPLES = 32
 #: of pixels, beyond the farthest line: 2 % of that is the least its lines can tell)
 SHIFT_STD_MAX = 1.0
 SHIFT_STD_REL = 0.02
+#: relative tolerances of the refinement (scipy's xtol, ftol, gtol): cold, and from a warm
+#: start (fit_lines' ``start``: a model already within the noise of the optimum, for which
+#: 1e-10 moves the centre by < 1e-3 px against 1e-13 and saves a quarter of the evaluations)
+REFINE_TOL = 1e-13
+WARM_TOL = 1e-10
 
 
 def _params(params):
@@ -279,7 +284,7 @@ def _refined(prob, cand, free):
         k_start = k_pix * scale ** np.array(exponents, dtype=np.float64)
     out = refine(prob.ls.points, prob.ls.offsets, c, scale, exponents, k_start, kind=prob.kind,
                  optimize_center=free, loss=prob.loss, zoom_grid=zoom_grid(prob.size),
-                 center_box=prob.box)
+                 center_box=prob.box, tol=REFINE_TOL if prob.start is None else WARM_TOL)
     prob.nfev += out["nfev"]
     return _candidate(prob, cand, out, free)
 

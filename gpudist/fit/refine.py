@@ -230,7 +230,7 @@ class _Projected:
 
 def refine(points, offsets, center0, scale, exponents, k0, kind="polynomial",
            optimize_center=False, loss="linear", f_scale_px=1.0, max_nfev=100, zoom_grid=None,
-           center_box=None):
+           center_box=None, tol=1e-13):
     """Minimise the sum of (robust) squared point-to-line distances of the corrected points.
 
     Parameters
@@ -246,6 +246,8 @@ def refine(points, offsets, center0, scale, exponents, k0, kind="polynomial",
     center_box : ((2,), (2,)) pixels or None
         With ``optimize_center``: the centre is confined to the box lo <= c <= hi (bounds of
         the trust-region solve); ``center0`` must lie in it.
+    tol : float
+        The trust-region solve's xtol, ftol and gtol (relative).
 
     Returns
     -------
@@ -268,7 +270,7 @@ def refine(points, offsets, center0, scale, exponents, k0, kind="polynomial",
             break
         p[:prob.nk] *= 0.5
     bounds = _bounds(prob, center0, scale, center_box)
-    p, sol, nfev, rounds = _solve(prob, p, bounds, loss, f_scale_px / scale, max_nfev)
+    p, sol, nfev, rounds = _solve(prob, p, bounds, loss, f_scale_px / scale, max_nfev, tol)
     out = {"nfev": int(nfev), "irls": rounds, "success": bool(sol.success),
            "message": sol.message, "active_mask": sol.active_mask}
     out.update(_outcome(prob, p, center0, scale, center_box, loss, f_scale_px,
@@ -321,7 +323,7 @@ def _bounds(prob, center0, scale, center_box):
             np.concatenate([np.full(prob.nk, np.inf), hi]))
 
 
-def _solve(prob, p, bounds, loss, fs, max_nfev):
+def _solve(prob, p, bounds, loss, fs, max_nfev, tol=1e-13):
     """The trust-region solve, iteratively reweighted for a robust loss (fs: its inlier scale,
     normalised). Returns (p, last solution, evaluations, rounds)."""
     nfev, rounds, sol = 0, 0, None
@@ -330,7 +332,7 @@ def _solve(prob, p, bounds, loss, fs, max_nfev):
         prob.set_weights(_WEIGHT[loss]((prob.scaled_distances(p) / fs) ** 2))
     for rounds in range(1, _IRLS_MAX + 1):
         sol = least_squares(prob.residuals, p, jac=prob.jacobian, method="trf", x_scale="jac",
-                            bounds=bounds, xtol=1e-13, ftol=1e-13, gtol=1e-13,
+                            bounds=bounds, xtol=tol, ftol=tol, gtol=tol,
                             max_nfev=max_nfev)
         nfev += sol.nfev
         step = np.max(np.abs(sol.x - p)) if rounds > 1 else np.inf
