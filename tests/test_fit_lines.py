@@ -236,3 +236,26 @@ def test_fit_demo_undistorts_the_scene():
     res, out = fit_demo(TRUE, SIZE, image=img, n_lines=12, n_points=80, out=printed.append)
     assert out.shape == img.shape and out.dtype == np.uint8
     assert res.rms_after < 0.5 and any("E_point" in p for p in printed)
+
+
+@pytest.mark.parametrize("kind", ["polynomial", "division"])
+def test_warm_start_reaches_the_cold_fit(kind):
+    """fit_lines(start=model): the refinement from a given model (no algebraic step, no centre
+    search) ends where the cold fit does, for a start a few pixels and per cent off; a start
+    of the other kind is refused."""
+    true = TRUE if kind == "polynomial" else TRUE_DIV
+    lines = synthetic_lines(true, SIZE, 20, 100, noise=0.3, seed=6)
+    cold = fit_lines(lines, image_size=SIZE, optimize_center=True, kind=kind, zoom=False)
+    coeffs = np.pad(cold.model.coeffs, (0, 5 - cold.model.coeffs.size)) * [1, 1, 1.05, 1, 0.9]
+    start = RadialModel(cold.model.center + [3.0, -2.0], coeffs, kind=kind)
+    warm = fit_lines(lines, image_size=SIZE, optimize_center=True, kind=kind, zoom=False,
+                     start=start)
+    assert warm.iterations["algebraic_sweeps"] == 0 < cold.iterations["algebraic_sweeps"]
+    assert np.max(np.abs(warm.model.center - cold.model.center)) < 1e-3
+    assert _l_err(warm.model, cold.model) < 1e-6
+    assert warm.corner_shift_std == pytest.approx(cold.corner_shift_std, rel=1e-3)
+    assert warm.determined == cold.determined
+    other = RadialModel(start.center, [1.0, 0.0, 1e-7], kind="division" if kind ==
+                        "polynomial" else "polynomial")
+    with pytest.raises(TypeError, match="start"):
+        fit_lines(lines, image_size=SIZE, kind=kind, start=other)

@@ -63,3 +63,34 @@ def test_fit_reports_figures_at_unit_magnification():
     for name in ("rms_after", "rms_source", "corner_shift", "corner_shift_std"):
         assert getattr(a, name) == pytest.approx(getattr(b, name), rel=1e-9), name
     assert a.determined and "corner shift" in a.report()
+
+
+@pytest.mark.parametrize("kind, k2, k4", [("polynomial", 8e-7, 0.0), ("polynomial", -6e-7, 1e-12),
+                                          ("division", -8e-7, 0.0), ("division", 5e-7, -1e-12)])
+def test_corner_shift_gradient_matches_central_differences(kind, k2, k4):
+    """The analytic gradient (implicit-function derivative at the farthest-moving frame
+    point) against central differences of corner_shift, for expanding and shrinking models
+    of both kinds; a coefficient at zero (trimmed from the model) still gets its derivative."""
+    c = np.array([331.0, 226.0])
+    model = RadialModel(c, [1.0, 0.0, k2, 0.0, k4], kind=kind)
+    shift, g_k, g_c = measure.corner_shift_gradient(model, SIZE, 5)
+    assert shift == measure.corner_shift(model, SIZE) and shift > 10.0
+    assert g_k.shape == (5,) and g_k[0] == 0.0
+
+    def num(coeffs=model.coeffs, centre=c, j=None, h=None, axis=None):
+        up, down = np.pad(coeffs, (0, 5 - coeffs.size)), np.pad(coeffs, (0, 5 - coeffs.size))
+        cu, cd = centre.copy(), centre.copy()
+        if j is not None:
+            up[j] += h
+            down[j] -= h
+        else:
+            cu[axis] += h
+            cd[axis] -= h
+        f = [measure.corner_shift(RadialModel(x, k, kind=kind), SIZE)
+             for x, k in ((cu, up), (cd, down))]
+        return (f[0] - f[1]) / (2 * h)
+
+    assert g_k[2] == pytest.approx(num(j=2, h=1e-12), rel=1e-5)
+    assert g_k[4] == pytest.approx(num(j=4, h=1e-19), rel=1e-5)
+    for axis in (0, 1):
+        assert g_c[axis] == pytest.approx(num(axis=axis, h=1e-4), rel=1e-4, abs=1e-7)
