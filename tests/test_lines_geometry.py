@@ -139,3 +139,20 @@ def test_polarity_runs_and_span():
     assert len(G.with_runs(a, [(np.arange(201), 1)], 2.0, 8)) == 1
     assert G.spanning(a, [(np.arange(201), 1)], 150.0) and not G.spanning(
         a, [(np.arange(201), 1)], 250.0)
+
+
+def test_smallest_axis_is_eighs_first_eigenpair():
+    """The closed-form smaller eigenpair of a 2 x 2 covariance: the value and the signed
+    vector np.linalg.eigh gives (fit_line's normal keeps its sign), axis-aligned ones too."""
+    rng = np.random.default_rng(3)
+    mats = [np.diag([1.0, 2.0]), np.diag([3.0, 2.0]), np.diag([2.0, 2.0])]
+    for t in range(300):
+        p = rng.normal(size=(20, 2)) * rng.uniform(0.01, 100, 2)
+        rot = np.array([[np.cos(t), -np.sin(t)], [np.sin(t), np.cos(t)]])
+        q = p @ rot - (p @ rot).mean(axis=0)
+        mats.append(q.T @ q / len(q))
+    for cov in mats:
+        w, v = np.linalg.eigh(cov)
+        n, lowest = G.smallest_axis(cov)
+        assert np.max(np.abs(n - v[:, 0])) < 1e-12
+        assert lowest == pytest.approx(w[0], rel=1e-12, abs=1e-12 * w[1])

@@ -73,7 +73,7 @@ def fit_line(points, weights=None):
     n . x = rho, and the RMS distance of the points to it."""
     p = np.asarray(points, dtype=np.float64)
     if weights is None:
-        mean = p.mean(axis=0)
+        mean = np.add.reduce(p, axis=0) / p.shape[0]        # p.mean(axis=0), less overhead
         q = p - mean
         cov = (q.T @ q) / p.shape[0]
     else:
@@ -81,9 +81,24 @@ def fit_line(points, weights=None):
         mean = (wgt[:, None] * p).sum(0) / wgt.sum()
         q = p - mean
         cov = (wgt[:, None] * q).T @ q / wgt.sum()
-    evals, evecs = np.linalg.eigh(cov)
-    n = evecs[:, 0]
-    return n, float(n @ mean), float(np.sqrt(max(evals[0], 0.0)))
+    n, lowest = smallest_axis(cov)
+    return n, float(n @ mean), float(np.sqrt(max(lowest, 0.0)))
+
+
+def smallest_axis(cov):
+    """(unit eigenvector, eigenvalue) of the smaller eigenvalue of a symmetric 2 x 2 matrix,
+    in closed form (several times faster than np.linalg.eigh on one 2 x 2 matrix, to a few
+    ulps of it): lambda = (a + c) / 2 - hypot((a - c) / 2, b), the vector from the better
+    conditioned row of cov - lambda I, signed as eigh signs it (its largest component
+    negative; e_x or e_y when b = 0)."""
+    a, b, c = float(cov[0, 0]), float(cov[0, 1]), float(cov[1, 1])
+    if b == 0.0:
+        return (np.array([1.0, 0.0]), a) if a <= c else (np.array([0.0, 1.0]), c)
+    lowest = 0.5 * (a + c) - np.hypot(0.5 * (a - c), b)
+    v = (np.array([b, lowest - a]) if abs(lowest - a) >= abs(lowest - c)
+         else np.array([lowest - c, b]))
+    v = v / np.hypot(v[0], v[1])
+    return (-v if v[np.argmax(np.abs(v))] > 0 else v), lowest
 
 
 def _select(u, nc, avail, n, rho, tol, cos_tol):
