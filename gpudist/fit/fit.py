@@ -119,6 +119,7 @@ class Candidate:
     scale: float                # A, pixels per normalised unit (seed section 5)
     refined: dict = None        # refine()'s output; None before refinement
     free: bool = False          # the refinement moved the centre
+    warm: bool = False          # a warm start (fit_lines' ``start``), not an algebraic step
 
     @property
     def usable(self):
@@ -256,9 +257,9 @@ def _algebraic_candidates(prob):
 
 
 def _warm_candidate(prob):
-    """The Candidate of the warm start ``prob.start`` (at the start of the centre box): its
-    coefficients at the powers fitted, normalised (k'_e = k_e A^e, k_0 = 1), the others
-    dropped; the refinement starts from it (no algebraic step)."""
+    """The Candidate of the warm start ``prob.start`` (its centre moved into the centre box):
+    its coefficients at the powers fitted, normalised (k'_e = k_e A^e, k_0 = 1), the others
+    dropped, of the start's kind; the refinement starts from it (no algebraic step)."""
     center = prob.c0
     d = prob.ls.points - center
     scale = float(np.sqrt(np.mean(np.sum(d * d, axis=1))))     # RMS radius A (seed sec. 5)
@@ -271,7 +272,7 @@ def _warm_candidate(prob):
                         kind=prob.kind, image_size=prob.size)
     solve = algebraic.AlgebraicResult(theta, np.nan, True, "warm start", 0, 0)
     # always refined: the score (inf: refused) only orders the algebraic candidates
-    return Candidate(0.0, model, model, solve, scale)
+    return Candidate(0.0, model, model, solve, scale, warm=True)
 
 
 def _refined(prob, cand, free):
@@ -279,12 +280,12 @@ def _refined(prob, cand, free):
     algebraic Candidate ``cand``: a new Candidate scored by its source-pixel distances."""
     c, scale, exponents = cand.algebraic.center, cand.scale, prob.exponents
     k_start = cand.solve.theta[1:].copy()
-    if prob.kind == "division" and prob.start is None:
+    if prob.kind == "division" and not cand.warm:
         k_pix = division_from_polynomial(cand.algebraic, far_radius(c, prob.size), exponents)
         k_start = k_pix * scale ** np.array(exponents, dtype=np.float64)
     out = refine(prob.ls.points, prob.ls.offsets, c, scale, exponents, k_start, kind=prob.kind,
                  optimize_center=free, loss=prob.loss, zoom_grid=zoom_grid(prob.size),
-                 center_box=prob.box, tol=REFINE_TOL if prob.start is None else WARM_TOL)
+                 center_box=prob.box, tol=WARM_TOL if cand.warm else REFINE_TOL)
     prob.nfev += out["nfev"]
     return _candidate(prob, cand, out, free)
 
@@ -298,7 +299,7 @@ def _candidate(prob, cand, out, free):
     ok = np.all(np.isfinite(model.coeffs)) and model.is_invertible(
         far_radius(model.center, prob.size))
     score = robust_cost(out["distances"], prob.loss) if ok else np.inf
-    return Candidate(score, model, cand.algebraic, cand.solve, cand.scale, out, free)
+    return Candidate(score, model, cand.algebraic, cand.solve, cand.scale, out, free, cand.warm)
 
 
 def _polished(prob, cand):
