@@ -13,7 +13,7 @@ from ..framing import far_radius
 from ..models.radial import KINDS, RadialModel
 from . import algebraic
 from .lineset import LineSet
-from .measure import corner_shift, unit_model
+from .measure import corner_shift, corner_shift_gradient, unit_model
 from .moments import line_moments
 from .refine import LOSSES, distances_px, refine, refine_polished, robust_cost
 from .result import FitResult
@@ -39,6 +39,11 @@ ZOOM_SAMPLES = 32
 #: of pixels, beyond the farthest line: 2 % of that is the least its lines can tell)
 SHIFT_STD_MAX = 1.0
 SHIFT_STD_REL = 0.02
+#: relative tolerances of the refinement (scipy's xtol, ftol, gtol): cold, and from a warm
+#: start (fit_lines' ``start``: a model already within the noise of the optimum, for which
+#: 1e-10 moves the centre by < 1e-3 px against 1e-13 and saves a quarter of the evaluations)
+REFINE_TOL = 1e-13
+WARM_TOL = 1e-10
 
 
 def _params(params):
@@ -114,6 +119,7 @@ class Candidate:
     scale: float                # A, pixels per normalised unit (seed section 5)
     refined: dict = None        # refine()'s output; None before refinement
     free: bool = False          # the refinement moved the centre
+    warm: bool = False          # a warm start (fit_lines' ``start``), not an algebraic step
 
     @property
     def usable(self):
@@ -140,6 +146,7 @@ class _Problem:
     box: tuple = None           # the centre box (lo, hi), pixels, or None
     notes: list = field(default_factory=list)
     polish: bool = True
+    start: RadialModel = None   # the warm start (fit_lines' ``start``), or None
     centres_tried: int = 0
     nfev: int = 0
 
@@ -197,7 +204,7 @@ def _center_bound(value):
 
 
 def _problem(lines, image_size, center, optimize_center, kind, params, zoom, loss, device,
-             center_bound, center_search, polish):
+             center_bound, center_search, polish, start=None):
     """fit_lines' arguments checked (in this order: the messages name the first bad one)."""
     size = as_size(image_size, "image_size")
     kind = choice(kind, "kind", KINDS)
@@ -209,13 +216,16 @@ def _problem(lines, image_size, center, optimize_center, kind, params, zoom, los
         if not isinstance(value, (bool, np.bool_)):
             raise TypeError(f"{flag}: expected a bool, got {value!r}")
     bound = _center_bound(center_bound)
+    if start is not None and not (isinstance(start, RadialModel) and start.kind == kind):
+        raise TypeError(f"start: expected a {kind} RadialModel or None, got {start!r}")
     ls = lines if isinstance(lines, LineSet) else LineSet(lines)
     points_in_frame(ls.points, size, "lines")
     w, h = size
     mid = np.array([(w - 1) / 2.0, (h - 1) / 2.0])
     c0 = mid if center is None else as_finite_vector(center, "center", length=2)
+    c0 = c0 if start is None else start.center.copy()
     prob = _Problem(ls, line_moments(device), size, kind, loss, exponents,
-                    bool(optimize_center), center_search, c0, polish=bool(polish))
+                    bool(optimize_center), center_search, c0, polish=bool(polish), start=start)
     if optimize_center and bound is not None:
         prob.box = (mid - bound * np.array([w, h]), mid + bound * np.array([w, h]))
         inside = np.clip(c0, *prob.box)
@@ -231,6 +241,9 @@ def _algebraic_candidates(prob):
     """The algebraic step at every centre tried (the coarse grid when the centre is free and
     searched so, else the start alone), best score first."""
     c0 = prob.c0
+    if prob.start is not None:
+        prob.centres_tried = 1
+        return [_warm_candidate(prob)]
     if prob.optimize_center and prob.center_search == "grid":
         step = min(prob.size) / 16.0
         offs = (np.arange(CENTER_GRID) - (CENTER_GRID - 1) / 2) * step
@@ -243,17 +256,36 @@ def _algebraic_candidates(prob):
     return sorted((_algebraic_at(prob, c) for c in centres), key=lambda t: t.score)
 
 
+def _warm_candidate(prob):
+    """The Candidate of the warm start ``prob.start`` (its centre moved into the centre box):
+    its coefficients at the powers fitted, normalised (k'_e = k_e A^e, k_0 = 1), the others
+    dropped, of the start's kind; the refinement starts from it (no algebraic step)."""
+    center = prob.c0
+    d = prob.ls.points - center
+    scale = float(np.sqrt(np.mean(np.sum(d * d, axis=1))))     # RMS radius A (seed sec. 5)
+    scale = scale if scale > 0 else 1.0
+    k = np.asarray(prob.start.coeffs, dtype=np.float64)
+    k = k / k[0]
+    theta = np.array([1.0] + [k[e] * scale ** e if e < k.size else 0.0
+                              for e in prob.exponents])
+    model = RadialModel(center, _pixel_coeffs(prob.exponents, theta[1:], scale),
+                        kind=prob.kind, image_size=prob.size)
+    solve = algebraic.AlgebraicResult(theta, np.nan, True, "warm start", 0, 0)
+    # always refined: the score (inf: refused) only orders the algebraic candidates
+    return Candidate(0.0, model, model, solve, scale, warm=True)
+
+
 def _refined(prob, cand, free):
     """The least-squares refinement (coefficients, and the centre when ``free``) started from
     algebraic Candidate ``cand``: a new Candidate scored by its source-pixel distances."""
     c, scale, exponents = cand.algebraic.center, cand.scale, prob.exponents
     k_start = cand.solve.theta[1:].copy()
-    if prob.kind == "division":
+    if prob.kind == "division" and not cand.warm:
         k_pix = division_from_polynomial(cand.algebraic, far_radius(c, prob.size), exponents)
         k_start = k_pix * scale ** np.array(exponents, dtype=np.float64)
     out = refine(prob.ls.points, prob.ls.offsets, c, scale, exponents, k_start, kind=prob.kind,
                  optimize_center=free, loss=prob.loss, zoom_grid=zoom_grid(prob.size),
-                 center_box=prob.box)
+                 center_box=prob.box, tol=WARM_TOL if cand.warm else REFINE_TOL)
     prob.nfev += out["nfev"]
     return _candidate(prob, cand, out, free)
 
@@ -267,7 +299,7 @@ def _candidate(prob, cand, out, free):
     ok = np.all(np.isfinite(model.coeffs)) and model.is_invertible(
         far_radius(model.center, prob.size))
     score = robust_cost(out["distances"], prob.loss) if ok else np.inf
-    return Candidate(score, model, cand.algebraic, cand.solve, cand.scale, out, free)
+    return Candidate(score, model, cand.algebraic, cand.solve, cand.scale, out, free, cand.warm)
 
 
 def _polished(prob, cand):
@@ -339,9 +371,10 @@ def _verdict(prob, best):
                    "no invertible division model found")
         if not determined:
             model = RadialModel(best.algebraic.center, [1.0], kind=prob.kind, image_size=size)
-    shift = corner_shift(model, size)
-    shift_std = (shift_uncertainty(out, prob.exponents, best.scale, prob.kind, size)
-                 if best.usable else np.inf)
+    if best.usable:
+        shift, shift_std = shift_uncertainty(out, prob.exponents, best.scale, prob.kind, size)
+    else:
+        shift, shift_std = corner_shift(model, size), np.inf
     if determined and not shift_std < max(SHIFT_STD_MAX, SHIFT_STD_REL * shift):
         determined = False
         message = f"corner correction uncertain: {shift:.1f} +- {shift_std:.1f} px"
@@ -371,7 +404,7 @@ def _nothing_determined(prob, first, before, timings, t_start):
 
 def fit_lines(lines, image_size, center=None, optimize_center=False, kind="polynomial",
               params=(2, 4), zoom=True, loss="linear", device=None, center_bound=CENTER_BOUND,
-              center_search="grid", polish=True):
+              center_search="grid", polish=True, start=None):
     """Estimate a radial distortion model from points on straight lines.
 
     >>> res = fit_lines(read_lines("lines.txt"), image_size=(1072, 712),
@@ -415,6 +448,11 @@ def fit_lines(lines, image_size, center=None, optimize_center=False, kind="polyn
     polish : bool
         With the linear loss, keep of the models within 0.05 % of the least-squares source
         RMS the straightest in undistorted pixels (:func:`gpudist.fit.refine.polish`).
+    start : RadialModel or None
+        A warm start: the refinement starts from this model (of ``kind``; its centre replaces
+        ``center``, its coefficients at powers outside ``params`` are dropped) instead of the
+        algebraic step and the centre search -- for a fit of nearly the lines a previous fit
+        saw (the rounds of :func:`gpudist.fit_image`, its outlier refits and held-out folds).
 
     Returns
     -------
@@ -422,7 +460,7 @@ def fit_lines(lines, image_size, center=None, optimize_center=False, kind="polyn
     """
     t_start = time.perf_counter()
     prob = _problem(lines, image_size, center, optimize_center, kind, params, zoom, loss,
-                    device, center_bound, center_search, polish)
+                    device, center_bound, center_search, polish, start)
     identity = RadialModel(prob.c0, [1.0], image_size=prob.size)
     before = prob.engine.energies(prob.ls, identity)
     timings = {"setup": (time.perf_counter() - t_start) * 1e3}
@@ -451,28 +489,22 @@ def fit_lines(lines, image_size, center=None, optimize_center=False, kind="polyn
 
 
 def shift_uncertainty(out, exponents, scale, kind, size):
-    """Standard error (pixels) of the corner shift of a refined model: the gradient of
-    :func:`corner_shift` in the refined parameters (normalised coefficients k', centre
-    offset), by central differences, through their line-clustered covariance ``out["cov"]``
-    (delta method)."""
+    """(corner shift, its standard error), pixels, of refine() output ``out``: the gradient
+    of :func:`corner_shift` in the refined parameters (normalised coefficients k', centre
+    offset; analytic, :func:`gpudist.fit.measure.corner_shift_gradient`) through their
+    line-clustered covariance ``out["cov"]`` (delta method)."""
     k = np.asarray(out["k"], dtype=np.float64)
     cov = np.asarray(out["cov"], dtype=np.float64)
+    model = RadialModel(out["center"], _pixel_coeffs(exponents, k, scale), kind=kind)
+    e = np.asarray(exponents, dtype=np.int64)
+    shift, grad_k, grad_c = corner_shift_gradient(model, size, int(e.max()) + 1)
     if not np.all(np.isfinite(cov)):
-        return np.inf
-    center = np.asarray(out["center"], dtype=np.float64)
-
-    def shift(p):
-        c = center + scale * p[k.size:] if p.size > k.size else center
-        return corner_shift(RadialModel(c, _pixel_coeffs(exponents, p[:k.size], scale),
-                                        kind=kind), size)
-
-    p0 = np.concatenate([k, np.zeros(cov.shape[0] - k.size)])
-    grad = np.empty(p0.size)
-    for i in range(p0.size):
-        step = np.zeros_like(p0)
-        step[i] = 1e-6 * max(1.0, abs(p0[i]))
-        grad[i] = (shift(p0 + step) - shift(p0 - step)) / (2.0 * step[i])
+        return shift, np.inf
+    # k_e = k'_e / A^e (pixel coefficients), c = c0 + A delta
+    grad = grad_k[e] / float(scale) ** e
+    if cov.shape[0] > k.size:
+        grad = np.concatenate([grad, grad_c * scale])
     if not np.all(np.isfinite(grad)):
-        return np.inf
+        return shift, np.inf
     var = float(grad @ cov @ grad)
-    return float(np.sqrt(var)) if np.isfinite(var) and var >= 0 else np.inf
+    return shift, (float(np.sqrt(var)) if np.isfinite(var) and var >= 0 else np.inf)
