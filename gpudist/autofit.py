@@ -53,15 +53,11 @@ ORDER_GAIN = 0.03
 SECOND_START_MIN = 0.1
 AMBIGUOUS_RATIO = 1.2
 AMBIGUOUS_BEND = 2.0
-#: ... unless one run's own lines are CLEANER_RATIO times straighter than the other's (RMS,
-#: source pixels): lines gathered under a wrong model are fragments straight only to the
-#: gathering tolerance, those of the right one whole edges straight to the edge noise
-CLEANER_RATIO = 1.1
 #: over-relaxation of the alternation: each round's extraction model goes RELAX times the
-#: step its predecessor's fit made (1: none, the default). Measured before CLEANER_RATIO and
-#: the 0.15 px outlier floor: 1.5 took rubiks (division) from 3.07 to 2.77 px on IPOL's
-#: points and the circles distractor from 0.86 to 0.50 px, but settled a second start 12 px
-#: from the first on rubiks fitted as polynomial (verdict: corner uncertain), so it is off
+#: step its predecessor's fit made (1: none, the default). Measured before the 0.15 px
+#: outlier floor: 1.5 took rubiks (division) from 3.07 to 2.77 px on IPOL's points and the
+#: circles distractor from 0.86 to 0.50 px, but settled a second start 12 px from the first
+#: on rubiks fitted as polynomial (verdict: corner uncertain), so it is off
 RELAX = 1.0
 #: ... while the model moves more than RELAX_ABOVE times its standard error (or CONVERGED_PX)
 RELAX_ABOVE = 3.0
@@ -409,11 +405,10 @@ def _starts(search):
 
 
 def _pick_run(runs, size):
-    """The run whose own lines are clearly straighter (CLEANER_RATIO), else the one whose
-    model straightens the other run's lines best (a model found on fragments of lines bends
-    the whole lines another run gathered; the right one straightens both), and a note:
-    {"ambiguous": bool, "apart": px, "text": str}. Otherwise a run that was still moving
-    when it stopped loses to one that settled. Ambiguous: neither model straightens
+    """The run whose model straightens the other run's lines best (a model found on
+    fragments of lines bends the whole lines another run gathered; the right one straightens
+    both), and a note: {"ambiguous": bool, "apart": px, "text": str}. A run that was still
+    moving when it stopped loses to one that settled. Ambiguous: neither model straightens
     the other's lines (both bend them AMBIGUOUS_BEND times more than their own). Runs that
     straighten each other's lines alike are equivalent: ``apart`` (how far apart they put
     the frame's edge) is then a lower bound on the corner correction's uncertainty."""
@@ -431,13 +426,6 @@ def _pick_run(runs, size):
     text = (f"two starts {apart:.1f} px apart at the frame's edge; each run's lines under "
             f"the other's model: {on_a:.2f} and {on_b:.2f} px, under their own {own:.2f} px")
     best = a if on_b <= on_a else b
-    own_a, own_b = a[4][-1]["rms"], b[4][-1]["rms"]
-    if max(own_a, own_b) >= CLEANER_RATIO * min(own_a, own_b):
-        # a model found on fragments gathers them straight only to the gathering tolerance;
-        # the model that is right gathers whole edges, straight to the edge noise
-        return (a if own_a <= own_b else b), {
-            "ambiguous": False, "apart": 0.0,
-            "text": text + f"; own lines {own_a:.2f} and {own_b:.2f} px: the straighter kept"}
     settled = [r for r in runs if r[4][-1]["settled"]]
     if len(settled) == 1:                   # the other was still moving when it stopped
         return settled[0], {"ambiguous": False, "apart": 0.0,

@@ -1,11 +1,10 @@
 """Steps of fit_image on their own: the over-relaxed next model of the alternation, the
 lines dropped as not straight, the pick between two starts."""
-from types import SimpleNamespace
 
 import numpy as np
 
 from gpudist import RadialModel
-from gpudist.autofit import CLEANER_RATIO, RELAX, _outliers, _pick_run, _relaxed
+from gpudist.autofit import RELAX, _outliers, _relaxed
 
 SIZE = (640, 480)
 
@@ -48,22 +47,3 @@ def test_a_line_five_times_rougher_than_the_others_is_dropped():
     lines = [_line(rng, (20, 20 + 20 * i), (600, 30 + 20 * i)) for i in range(20)]
     lines.append(_line(rng, (20, 450), (600, 460), noise=0.3))
     assert list(_outliers(None, lines)) == [20]
-
-
-def _run(model, lines, rms, settled=True):
-    fit = SimpleNamespace(model=model, corner_shift_std=0.5)
-    return fit, lines, np.ones(len(lines)), [], [{"rms": rms, "settled": settled}]
-
-
-def test_the_run_with_the_straighter_own_lines_is_picked():
-    """Two starts far apart: the run whose own lines are CLEANER_RATIO straighter wins, and
-    the choice is not called ambiguous, whichever came first or settled."""
-    rng = np.random.default_rng(2)
-    lines = [_line(rng, (20, 20 + 40 * i), (600, 30 + 40 * i)) for i in range(10)]
-    a = RadialModel((320.0, 240.0), [1.0, 0.0, 1e-6], image_size=SIZE)
-    b = RadialModel((320.0, 240.0), [1.0, 0.0, 2e-6], image_size=SIZE)
-    clean, rough = 0.4, 0.4 * CLEANER_RATIO * 1.05
-    for first, second in ((_run(a, lines, clean, False), _run(b, lines, rough)),
-                          (_run(b, lines, rough), _run(a, lines, clean, False))):
-        picked, note = _pick_run([first, second], SIZE)
-        assert picked[0].model is a and not note["ambiguous"]
