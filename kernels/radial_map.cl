@@ -390,3 +390,136 @@ __kernel void radial_map_even(__global float *map, __global uchar *slow, const i
     store_radial8(map, slow + py * get_global_size(0) + get_global_id(0), py * w_out + px0,
                   w_out - px0, center, select((double8)(NAN), lam, fast), dx, dy, fast);
 }
+
+#ifndef EVEN
+#define EVEN 0
+#endif
+
+/* -- The interpolated map (radial_hermite_*): where every cell of a table of lambda over s
+ * (s = rh, or u = rh^2 for an even model) keeps one interval of monotony and passes the
+ * midpoint check below, lambda is a cubic Hermite interpolant of the table, exact values and
+ * exact derivatives at both ends, and each pixel evaluates it: no root, no flag, no second
+ * pass. The interpolant's error, h^4 t^2 (1 - t)^2 lambda''''(xi) / 4!, peaks at the cell's
+ * midpoint t = 1/2: radial_hermite_cells measures it there (and at t = 1/4, 3/4) by one Newton
+ * step of the exact inverse and refuses the cell (status 0) when it exceeds tol_px in the
+ * source radius; the
+ * host then builds the map by radial_map + radial_map_full instead.
+ *
+ * lambda and dlambda/ds from F(lambda, s) = 0, F = lambda L(rho) - 1 (polynomial) or
+ * lambda - L(rho) (division), rho = lambda rh (seed, section 5.4): dlambda/drh = -F_rh / F_lam
+ * with F_lam = g'(rho) (polynomial) or 1 - rh L'(rho) (division), F_rh = lambda^2 L'(rho)
+ * (polynomial) or -lambda L'(rho) (division); dlambda/du = dlambda/drh / (2 rh), written
+ * without the division so that it holds at rh = 0 (L'(rho) = 2 rho P'(w) for an even L). */
+inline double2 lambda_slope(__constant const double *k, const double lam, const double rh)
+{
+    const double rho = lam * rh;
+    const double2 l = poly_and_deriv(k, rho);
+#if EVEN
+    const double w = rho * rho;
+    double dp = 0.0, p = k[2 * ((NCOEF - 1) / 2)];
+    #pragma unroll
+    for (int i = (NCOEF - 1) / 2 - 1; i >= 0; --i) {
+        dp = dp * w + p;
+        p = p * w + k[2 * i];
+    }
+    const double dl = lam * dp;                 /* L'(rho) / (2 rh) */
+#else
+    const double dl = l.y;
+#endif
+#if MODEL_KIND == 0
+    return (double2)(lam * l.x - 1.0, -lam * lam * dl / (l.x + rho * l.y));
+#else
+    return (double2)(lam - l.x, lam * dl / (1.0 - rh * l.y));
+#endif
+}
+
+/* Table j = 0 .. n - 1 at s_j = j ds: (lambda, dlambda/ds * ds) and the interval of the
+ * selected root (-1: none). At s = 0, lambda's limit 1 / k_0 (polynomial) or k_0 (division),
+ * on the interval of s_1's root, when k_0 > 0. EVEN: s = rh^2. */
+__kernel void radial_hermite_table(__global double2 *table, __global int *which, const int n,
+                                   const double ds, __constant const double *k,
+                                   __constant const double4 *iv, const int n_iv,
+                                   const double lambda_max)
+{
+    const int j = get_global_id(0);
+    if (j >= n)
+        return;
+    const double s = j * ds;
+    const double rh = EVEN ? sqrt(s) : s;
+    int m;
+    double lam;
+    if (j == 0) {
+        const double rh1 = EVEN ? sqrt(ds) : ds;
+        select_root(k, iv, n_iv, rh1, lambda_max, &m);
+        m = (k[0] > 0.0) ? m : -1;
+        lam = (MODEL_KIND == 0) ? 1.0 / k[0] : k[0];
+    } else {
+        lam = select_root(k, iv, n_iv, rh, lambda_max, &m) / rh;
+    }
+    const double slope = isfinite(lam) ? lambda_slope(k, lam, rh).y : NAN;
+    table[j] = (double2)(lam, slope * ds);
+    which[j] = isfinite(lam) && isfinite(slope) ? m : -1;
+}
+
+/* Cell j (j < n - 1): the cubic lambda(s_j + t ds) = c.x + t (c.y + t (c.z + t c.w)) of the
+ * Hermite interpolant of its ends, and its status: 1 when both ends chose the same interval
+ * and the interpolant at t = 1/4, 1/2, 3/4 is within tol_px of the root in the source radius
+ * (one Newton step of F). The midpoint bounds the remainder; the quarters also catch a wrong
+ * slope, to which the midpoint is blind when the error is the same at both ends. */
+__kernel void radial_hermite_cells(__global const double2 *table, __global const int *which,
+                                   __global double4 *cells, __global uchar *status, const int n,
+                                   const double ds, const double tol_px,
+                                   __constant const double *k)
+{
+    const int j = get_global_id(0);
+    if (j >= n - 1)
+        return;
+    const double2 a = table[j], b = table[j + 1];
+    const double d = b.x - a.x;
+    const double4 c = (double4)(a.x, a.y, 3.0 * d - 2.0 * a.y - b.y, a.y + b.y - 2.0 * d);
+    cells[j] = c;
+    bool ok = which[j] >= 0 && which[j] == which[j + 1];
+    for (int q = 1; q <= 3; ++q) {
+        const double t = 0.25 * q;
+        const double s = (j + t) * ds;
+        const double rh = EVEN ? sqrt(s) : s;
+        const double lam = c.x + t * (c.y + t * (c.z + t * c.w));
+        /* the Newton correction -F / F_lam in lambda */
+        const double rho = lam * rh;
+        const double2 l = poly_and_deriv(k, rho);
+#if MODEL_KIND == 0
+        const double err = (lam * l.x - 1.0) / (l.x + rho * l.y);
+#else
+        const double err = (lam - l.x) / (1.0 - rh * l.y);
+#endif
+        ok = ok && fabs(err) * rh <= tol_px;
+    }
+    status[j] = ok ? 1 : 0;
+}
+
+/* The map from the Hermite cells: arguments as radial_map's, cells radial_hermite_cells',
+ * inv_ds 1 / ds; every cell has status 1 (the host checks). Eight pixels per work-item. */
+__kernel void radial_hermite_map(__global float *map, const int w_out, const int h_out,
+                                 const double2 origin, const double step, const double2 center,
+                                 __global const double4 *cells, const int n_table,
+                                 const double inv_ds)
+{
+    const int px0 = get_global_id(0) * LANES, py = get_global_id(1);
+    if (px0 >= w_out || py >= h_out)
+        return;
+    const double8 dx = origin.x + step * (LANE_X + (double)px0) - center.x;
+    const double dy = origin.y + step * py - center.y;
+    const double8 u2 = dx * dx + dy * dy;
+#if EVEN
+    const double8 s = u2;
+#else
+    const double8 s = sqrt(u2);
+#endif
+    const double8 t = table_position8(s * inv_ds, n_table);
+    const int8 j = convert_int8(t);
+    const double8 a = t - convert_double8(j);
+    const cells8 c = load_cells8(cells, j);
+    const double8 lam = c.x + a * (c.y + a * (c.z + a * c.w));
+    store_map8(map + 2 * (py * w_out + px0), convert_float8(center.x + lam * dx),
+               convert_float8(center.y + lam * dy), w_out - px0);
+}

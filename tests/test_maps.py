@@ -35,6 +35,48 @@ def test_radial_map_matches_twin_to_the_last_pixel_of_a_row(name, device):
     assert np.abs(m[ok] - twin[ok]).max() < 1e-4
 
 
+def _one_float32_rounding(m, twin, extra_px):
+    """|m - twin| within half a float32 spacing of the twin's value plus ``extra_px``."""
+    half = np.spacing(np.abs(twin).astype(np.float32)).astype(np.float64) / 2
+    return np.abs(m - twin) <= half + extra_px
+
+
+@pytest.mark.parametrize("name", sorted(RADIAL))
+def test_smooth_radial_maps_are_the_interpolant_within_one_float32_rounding(name, device,
+                                                                            monkeypatch):
+    """The interpolated map (kernels/radial_map.cl radial_hermite_*) is taken for smooth
+    models, and its error (HERMITE_TOL_PX, checked per cell) vanishes under the float32
+    store's rounding, at coordinates up to 640 px."""
+    from gpudist.maps import radial
+
+    def refused(*args):
+        raise AssertionError("the solved map was built: some cell was refused")
+    monkeypatch.setattr(radial, "build_solved", refused)
+    model = RADIAL[name]
+    size = (640, 200)
+    scale = SIZE[0] / size[0]          # the same distortion over the wider frame
+    big = RadialModel(((size[0] - 1) / 2 + 1.5, (size[1] - 1) / 2 - 1.0),
+                      model.coeffs * scale ** np.arange(model.coeffs.size), kind=model.kind)
+    m = DistortionMap(big, size, device=device).host()
+    twin = ref.radial_map(big, size)
+    ok = np.isfinite(twin).all(axis=2)
+    assert ok.all() and np.isfinite(m).all()
+    assert _one_float32_rounding(m, twin, 1e-7).all()
+
+
+def test_a_radial_map_past_a_fold_is_solved_per_pixel(device, monkeypatch):
+    """Cells that straddle a fold (no root beyond it) refuse the interpolant: the solved map."""
+    from gpudist.maps import radial
+    solved = []
+    original = radial.build_solved
+    monkeypatch.setattr(radial, "build_solved", lambda *a: solved.append(original(*a)))
+    model = RadialModel(C, [1.0, 0.0, -4e-3])    # g folds at rh = (2/3) / sqrt(0.012) = 6.1 px
+    m = DistortionMap(model, SIZE, device=device).host()
+    twin = ref.radial_map(model, SIZE)
+    assert solved and 0 < np.isnan(twin).mean() < 1
+    assert np.array_equal(np.isfinite(m).all(axis=2), np.isfinite(twin).all(axis=2))
+
+
 @pytest.mark.parametrize("name", sorted(CAMERA))
 def test_camera_map_matches_twin_to_the_last_pixel_of_a_row(name, device):
     model = CAMERA[name]

@@ -1,6 +1,7 @@
 """The map of a RadialModel on the device (kernels/radial_map.cl): the per-pixel inverse of the
 radial model, guided by a table of the selected roots over the radii of the output grid."""
 import numpy as np
+import pyopencl as cl
 import pyopencl.cltypes as cltypes
 
 from ..cl.engine import round_up
@@ -13,6 +14,10 @@ RADIUS_TABLE_SIZE = 4096
 FULL_SPAN = 64
 #: output pixels per work-item of radial_map / radial_map_even (LANES of the kernel)
 LANES = 8
+#: cells of the table the interpolated map reads (32 bytes each: 32 KiB stays in the L1 cache)
+#: and the largest error of its interpolant, checked at every cell's midpoint (px, source radius)
+HERMITE_CELLS = 1024
+HERMITE_TOL_PX = 1e-8
 
 
 def cl_defines(model):
@@ -21,21 +26,61 @@ def cl_defines(model):
 
 
 def build(u):
-    """Per-pixel inverse of the radial model (kernels/radial_map.cl): a table of the selected
-    roots first (in the radius, or in its square for an even model), then every pixel solves
-    its own root guided by it, and the pixels it cannot take run the full selection. ``u``: the
-    DistortionMap to fill (its model, output grid and buffer)."""
-    model, origin, step = u.model, u.origin, u.step
-    defines = cl_defines(model)
+    """Per-pixel inverse of the radial model (kernels/radial_map.cl). Where a table of lambda
+    (over the radius, or its square for an even model) is smooth enough, on one interval of
+    monotony per cell, each pixel evaluates its Hermite interpolant (:func:`build_interpolated`);
+    elsewhere every pixel solves its own root guided by a table of the roots, and the pixels it
+    cannot take run the full selection (:func:`build_solved`). ``u``: the DistortionMap to fill
+    (its model, output grid and buffer)."""
+    model = u.model
     even = not np.any(model.coeffs[1::2])
     k_buf = u.to_device(model.coeffs.astype(np.float64))
     iv = np.ascontiguousarray(model.monotone_intervals(), dtype=np.float64)
     iv_buf = u.to_device(iv)
-    w, h = u.out_size
-    r_max = max(far_radius(model.center, (w, h), origin, step), 1.0)
+    r_max = max(far_radius(model.center, u.out_size, u.origin, u.step), 1.0)
     if not r_max < 1e12:
         raise ValueError(f"model: the output grid reaches {r_max:.3g} px from the distortion "
                          "centre; expected a centre within 1e12 px of the image")
+    if not build_interpolated(u, even, k_buf, iv_buf, iv.shape[0], r_max):
+        build_solved(u, even, k_buf, iv_buf, iv, r_max)
+
+
+def build_interpolated(u, even, k_buf, iv_buf, n_iv, r_max):
+    """The map from the cubic Hermite interpolant of lambda over HERMITE_CELLS cells
+    (kernels/radial_map.cl, radial_hermite_*), when every cell keeps one interval of monotony
+    and its interpolant is within HERMITE_TOL_PX of the root at its midpoint; False (nothing
+    written to the map) when some cell does not."""
+    model = u.model
+    defines = dict(cl_defines(model), EVEN=int(even))
+    n = HERMITE_CELLS + 2       # the last cell, past the farthest corner, is never read
+    ds = (r_max ** 2 if even else r_max) * (1 + 1e-9) / (n - 2)
+    table, which, cells = u.empty(n * 16), u.empty(n * 4), u.empty(n * 32)
+    status = np.empty(n - 1, np.uint8)
+    status_buf = u.empty(status.nbytes)
+    u.run(u.kernel("radial_map.cl", "radial_hermite_table", **defines), (round_up(n, 64),),
+          (64,), table, which, np.int32(n), np.float64(ds), k_buf, iv_buf, np.int32(n_iv),
+          np.float64(LAMBDA_MAX), label="radial_hermite_table")
+    u.run(u.kernel("radial_map.cl", "radial_hermite_cells", **defines), (round_up(n, 64),),
+          (64,), table, which, cells, status_buf, np.int32(n), np.float64(ds),
+          np.float64(HERMITE_TOL_PX), k_buf, label="radial_hermite_cells")
+    cl.enqueue_copy(u.queue, status, status_buf)      # blocking: the choice is the host's
+    if not status[:-1].all():
+        return False
+    w, h = u.out_size
+    u.run(u.kernel("radial_map.cl", "radial_hermite_map", **defines),
+          (round_up(-(-w // LANES), 8), round_up(h, 8)), (8, 8), u.buffer, np.int32(w),
+          np.int32(h), cltypes.make_double2(*u.origin), np.float64(u.step),
+          cltypes.make_double2(*model.center), cells, np.int32(n), np.float64(1.0 / ds),
+          label="radial_hermite_map")
+    return True
+
+
+def build_solved(u, even, k_buf, iv_buf, iv, r_max):
+    """Every pixel solves its root, guided by a table of the selected roots (in the radius, or
+    in its square for an even model); the pixels it cannot take run the full selection."""
+    model, origin, step = u.model, u.origin, u.step
+    defines = cl_defines(model)
+    w, h = u.out_size
     n = RADIUS_TABLE_SIZE
     # table spacing: in rh, or in rh^2 for an even model (covering the farthest corner)
     dr = (r_max ** 2 if even else r_max) * (1 + 1e-9) / (n - 2)
