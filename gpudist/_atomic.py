@@ -2,7 +2,7 @@
 success (without replacing a file that appeared meanwhile, unless asked), so that a failed or
 interrupted write leaves no half-written file and two writers never silently replace each
 other. Temporary names carry the writer's process id: a later run removes those whose process
-is gone (:func:`sweep_stale`), and :func:`remove_live_temps` removes this process's own (the
+is gone (:func:`sweep_stale`, or :func:`sweep_stale_folder` for a whole output folder), and :func:`remove_live_temps` removes this process's own (the
 CLI calls it on every signal)."""
 import ctypes
 import errno
@@ -62,25 +62,36 @@ def sweep_stale(path):
     """Remove the temporary files left beside ``path`` by runs whose process is gone (killed
     before their clean-up); returns the removed paths."""
     path = Path(path)
-    removed = []
     prefix = f".{path.stem}.gpudist-"
+    return _sweep(path.parent, prefix,
+                  lambda m: m["stem"] == path.stem and m["suffix"] == path.suffix)
+
+
+def sweep_stale_folder(folder):
+    """:func:`sweep_stale` for every file of ``folder`` at once (one listing: a batch of N
+    outputs sweeps its folder once, not N times); returns the removed paths."""
+    return _sweep(Path(folder), ".", lambda m: True)
+
+
+def _sweep(folder, prefix, wanted):
+    """Remove the temporary names in ``folder`` that start with ``prefix``, match ``wanted``
+    (a predicate of the name's match) and whose writer's process is gone."""
+    removed = []
     try:
-        # names only, filtered by their prefix before the pattern: a folder of ten thousand
-        # outputs (a batch) costs one listing per output, not ten thousand Paths and matches
-        names = [n for n in os.listdir(path.parent) if n.startswith(prefix)]
+        # names only, filtered by their prefix before the pattern
+        names = [n for n in os.listdir(folder) if n.startswith(prefix)]
     except OSError:
         return removed
     for name in names:
         m = _TEMP_RE.match(name)
-        if m is None or m["stem"] != path.stem or m["suffix"] != path.suffix:
+        if m is None or not wanted(m) or _pid_alive(int(m["pid"])):
             continue
-        if not _pid_alive(int(m["pid"])):
-            entry = path.parent / name
-            try:
-                entry.unlink()
-                removed.append(entry)
-            except OSError:
-                pass
+        entry = folder / name
+        try:
+            entry.unlink()
+            removed.append(entry)
+        except OSError:
+            pass
     return removed
 
 

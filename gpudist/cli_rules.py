@@ -6,7 +6,7 @@ import signal
 from contextlib import contextmanager
 from pathlib import Path
 
-from ._atomic import remove_live_temps, sweep_stale
+from ._atomic import remove_live_temps, sweep_stale, sweep_stale_folder
 from ._checks import as_output_path
 
 EXIT_OK = 0
@@ -52,9 +52,9 @@ class Outputs:
                 raise ValueError(f"{flag} {path}: is the input {inp}; expected another path "
                                  "(inputs are never written)")
 
-    def claim(self, path, flag, folder_made_later=False):
+    def claim(self, path, flag, folder_made_later=False, sweep=True):
         """``path`` as a Path once it passes every rule, else ValueError naming ``flag``.
-        Stale temporary files of killed runs beside it are removed."""
+        Stale temporary files of killed runs beside it are removed (when ``sweep``)."""
         path = as_output_path(path, flag)
         real = Path(os.path.realpath(path))
         self._check_not_input(path, real, flag)
@@ -68,7 +68,8 @@ class Outputs:
         if not folder_made_later:
             if not path.parent.is_dir():
                 raise ValueError(f"{flag} {path}: no such folder {path.parent}")
-            sweep_stale(path)
+            if sweep:
+                sweep_stale(path)
         self._claimed[real] = (flag, path)
         return path
 
@@ -86,7 +87,11 @@ class Outputs:
                                  f"written as {folder / base}; expected inputs of distinct "
                                  "names")
             seen[base] = name
-        return [self.claim(folder / Path(n).name, flag, not folder.is_dir()) for n in names]
+        made_later = not folder.is_dir()
+        if not made_later:
+            sweep_stale_folder(folder)          # once for the folder, not once per name
+        return [self.claim(folder / Path(n).name, flag, made_later, sweep=False)
+                for n in names]
 
 
 @contextmanager

@@ -53,10 +53,11 @@ def as_model(model):
 
 
 # -- input and output paths (the output goes through a temporary file beside it) -----------
-def check_paths(src, dst, overwrite):
+def check_paths(src, dst, overwrite, sweep=True):
     """``(src, dst)`` as Paths: refused when ``dst`` is ``src`` (after ``..``, symlinks, hard
     links), exists without ``overwrite``, or lies in no folder; stale temporary files of
-    killed runs beside ``dst`` are removed."""
+    killed runs beside ``dst`` are removed when ``sweep`` (a batch sweeps its folder once
+    instead, :func:`gpudist._atomic.sweep_stale_folder`)."""
     src, dst = as_path(src, "src"), as_output_path(dst, "dst")
     if os.path.realpath(src) == os.path.realpath(dst) or (
             src.exists() and dst.exists() and os.path.samefile(src, dst)):
@@ -66,25 +67,25 @@ def check_paths(src, dst, overwrite):
         raise ValueError(f"{dst}: exists; expected a new path (or pass overwrite=True)")
     if not dst.parent.is_dir():
         raise FileNotFoundError(f"{dst.parent}: no such directory for the output")
-    sweep_stale(dst)
+    if sweep:
+        sweep_stale(dst)
     return src, dst
-
 
 
 def undistort_image(src, dst, model, *, interpolation="linear", fill=0, output="same",
                     overwrite=False, rescale_model=False, device=None, undistorters=None,
-                    **_ignored):
+                    sweep=True, **_ignored):
     """Undistort the image file ``src`` into ``dst`` (format by extension); returns a summary
     dict (``frames`` = 1, ``size``, ``dtype``, ``channels``, ``seconds``).
 
     ``fill`` is an RGB colour (or a grey level) on the image's scale (0..255, 0..65535).
     Encoder options of the video path are ignored for images. ``undistorters``, called as
     :class:`~gpudist.Undistorter` is, returns the Undistorter to use (a cache of maps, as the
-    batch keeps); None: a new one.
+    batch keeps); None: a new one. ``sweep``: as :func:`check_paths`.
     """
     import time
     t0 = time.perf_counter()
-    src, dst = check_paths(src, dst, overwrite)
+    src, dst = check_paths(src, dst, overwrite, sweep)
     img = read_image(src)
     if img.dtype not in (np.uint8, np.uint16, np.float32):
         raise ValueError(f"{src}: expected 8-bit, 16-bit or float32 samples, got {img.dtype}")

@@ -63,6 +63,27 @@ def test_folder_matches_single_file_path_with_one_map_per_size(rendered, tmp_pat
         ["a.png", "b.png", "c.tif", "clip.mp4", "d.png", "e.jpg", "manifest.jsonl"])
 
 
+def test_a_batch_lists_its_output_folder_twice_whatever_its_size(rendered, tmp_path,
+                                                                   monkeypatch):
+    """Stale temporary files of a dead run are swept once before the files and once after
+    them, not once per file (a listing per file is quadratic over a large folder)."""
+    import os
+    import subprocess
+    from gpudist import _atomic
+    out = tmp_path / "out"
+    out.mkdir()
+    dead = subprocess.run([sys.executable, "-c", "import os; print(os.getpid())"],
+                          capture_output=True, text=True).stdout.strip()
+    stale = out / f".a.gpudist-{dead}-1.png"
+    stale.write_bytes(b"partial")
+    listed, listdir = [], os.listdir
+    monkeypatch.setattr(_atomic.os, "listdir", lambda p: listed.append(p) or listdir(p))
+    files = [rendered / "src" / n for n in ("a.png", "b.png", "c.tif", "d.png", "e.jpg")]
+    rows = undistort_files(files, out, rendered / "model.json")
+    assert [r["status"] for r in rows] == ["done"] * 5
+    assert [str(p) for p in listed] == [str(out)] * 2 and not stale.exists()
+
+
 def test_cli_resumes_counts_skipped_and_reports_a_corrupt_file(rendered, tmp_path, capsys):
     src = tmp_path / "src"
     shutil.copytree(rendered / "src", src)

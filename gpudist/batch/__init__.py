@@ -3,6 +3,7 @@ this process, a process pool or on Dask, resumable through the folder's ``manife
 import concurrent.futures
 import os
 
+from .._atomic import sweep_stale_folder
 from .._checks import as_path
 from . import single
 from .inputs import MANIFEST, expand_inputs, output_paths
@@ -107,7 +108,10 @@ def undistort_files(files, out_dir, model, client=None, *, overwrite=False, prog
                 tasks.append((i, src, dst))
             else:
                 finish(i, row)
-        options = dict(options, overwrite=overwrite)
+        # stale temporary files of killed runs: one sweep of the folder before the files
+        # (not one per file) and one after them (those of workers lost during the batch)
+        sweep_stale_folder(out_dir)
+        options = dict(options, overwrite=overwrite, sweep=False)
         if client is None:
             run_here(tasks, model, options, finish, bar, threads)
         elif isinstance(client, concurrent.futures.Executor):
@@ -117,4 +121,5 @@ def undistort_files(files, out_dir, model, client=None, *, overwrite=False, prog
     finally:
         bar.close()
         manifest.compact(inputs)
+        sweep_stale_folder(out_dir)
     return [rows[i] for i in sorted(rows)]

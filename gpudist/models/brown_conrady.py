@@ -122,23 +122,45 @@ def distort_jacobian(xy, dist):
     return jac
 
 
+def _smallest_positive_root(coef):
+    """The smallest positive real root of sum_i coef[i] s^i (inf when none): closed form up to
+    degree 2 (the usual k1, k2 model: np.roots costs ~0.1-0.4 ms), np.roots beyond; a root
+    counts as real when its imaginary part is within 1e-9 of max(1, |real part|)."""
+    nz = np.flatnonzero(coef)
+    if nz.size == 0 or nz[-1] == 0:
+        return np.inf
+    coef = coef[:nz[-1] + 1]
+    if coef.size == 2:
+        roots = np.array([-coef[0] / coef[1]])
+    elif coef.size == 3:
+        c, b, a = coef
+        disc = b * b - 4.0 * a * c
+        if disc < 0.0:
+            re, im = -b / (2.0 * a), np.sqrt(-disc) / (2.0 * abs(a))
+            roots = np.array([re]) if im <= 1e-9 * max(1.0, abs(re)) else np.array([])
+        else:           # the stable pair: q = -(b + sign(b) sqrt(disc)) / 2, roots q/a, c/q
+            qq = -0.5 * (b + np.copysign(np.sqrt(disc), b))
+            roots = np.array([qq / a, c / qq]) if qq != 0.0 else np.array([0.0])
+    else:
+        roots = np.roots(coef[::-1])
+        roots = roots[np.abs(roots.imag) <= 1e-9 * np.maximum(1.0, np.abs(roots.real))].real
+    roots = roots[roots > 0]
+    return float(roots.min()) if roots.size else np.inf
+
+
 def fold_radius2(dist):
     """r^2 of the first fold of the radial part: the smallest positive s = r^2 where
     d(r L)/dr = 0, i.e. N D + 2 s (N' D - N D') = 0 (L = N / D, the rational factor), or where
     D = 0 (a pole); inf when there is none. Beyond it the forward model is no longer one-to-one
     along a ray."""
     d = full_coefficients(dist)
-    N = np.polynomial.Polynomial([1.0, d[0], d[1], d[4]])
-    D = np.polynomial.Polynomial([1.0, d[5], d[6], d[7]])
-    s = np.polynomial.Polynomial([0.0, 1.0])
+    # coefficients in increasing powers of s, products by convolution (Polynomial objects
+    # cost ~1 ms per model, the roots themselves ~50 us)
+    n, den = np.array([1.0, d[0], d[1], d[4]]), np.array([1.0, d[5], d[6], d[7]])
+    dn, dden = n[1:] * (1.0, 2.0, 3.0), den[1:] * (1.0, 2.0, 3.0)
+    q = np.convolve(n, den)
+    q[1:] += 2.0 * (np.convolve(dn, den) - np.convolve(n, dden))      # 2 s (N' D - N D')
     best = np.inf
-    for poly in (N * D + 2 * s * (N.deriv() * D - N * D.deriv()), D):
-        coef = np.trim_zeros(poly.coef, "b")
-        if coef.size < 2:
-            continue
-        roots = np.roots(coef[::-1])
-        real = roots[np.abs(roots.imag) <= 1e-9 * np.maximum(1.0, np.abs(roots.real))].real
-        real = real[real > 0]
-        if real.size:
-            best = min(best, float(real.min()))
+    for coef in (q, den):
+        best = min(best, _smallest_positive_root(coef))
     return best

@@ -29,7 +29,8 @@ def undistort_video(src, dst, model, *, codec=None, preset=None, crf=None, bitra
                     pix_fmt=None, interpolation="linear", fill=0, output="same",
                     overwrite=False, rescale_model=False, skip_corrupt=False, progress=False,
                     chroma_siting=None, device=None, slots=2, callback=None, threads=None,
-                    profile=False, info=None, undistorters=None, **encoder_options):
+                    profile=False, info=None, undistorters=None, sweep=True,
+                    **encoder_options):
     """Undistort every frame of the video ``src`` into ``dst`` and return a summary, e.g.
     ``undistort_video("in.mp4", "out.mp4", "model.json", preset="veryfast", crf=23)``.
 
@@ -79,6 +80,9 @@ def undistort_video(src, dst, model, *, codec=None, preset=None, crf=None, bitra
     undistorters : callable or None
         Called as :class:`~gpudist.Undistorter` is, it returns the one to use (a cache of
         maps, as the batch keeps); None: a new one.
+    sweep : bool
+        Remove stale temporary files beside ``dst`` first (a batch sweeps its folder once
+        instead: :func:`gpudist.files.check_paths`).
     **encoder_options : str
         Further encoder options (FFmpeg AVOptions, e.g. ``tune="film"``).
 
@@ -110,7 +114,7 @@ def undistort_video(src, dst, model, *, codec=None, preset=None, crf=None, bitra
         choice(chroma_siting, "chroma_siting", SITINGS)
     bit_rate = None if bitrate is None else _parse_bitrate(bitrate)   # refused up front
     budget = _budget(threads)
-    src, dst = check_paths(src, dst, overwrite)
+    src, dst = check_paths(src, dst, overwrite, sweep)
     info = probe(src) if info is None else info
     model = check_model_size(as_model(model), info.size, rescale_model, src)
     budget.claim_device_threads()
