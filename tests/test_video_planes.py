@@ -225,3 +225,25 @@ def test_in_place_and_download_paths_agree(fmt, interp, rng):
     b = PlaneEngine(u, fmt, zero_copy=False)(frame)
     for pa, pb in zip(planes_of(a, lay), planes_of(b, lay)):
         np.testing.assert_array_equal(pa, pb)
+
+
+@pytest.mark.parametrize("zero_copy", [True, False])
+def test_a_transfer_queue_gives_the_same_frames_in_order(zero_copy, rng):
+    """Uploads and downloads on a queue of their own (a GPU's overlap of copy and compute),
+    ordered by events: five distinct frames through two slots, all submitted before any wait
+    (each slot reused while its last frame may be in flight), come out bit for bit as
+    through one in-order queue, each frame its own."""
+    w, h = 75, 41
+    u = Undistorter(RadialModel((37.2, 20.9), [1, 0, 2e-4]), (w, h), interpolation="cubic")
+    lay = layout("nv12")
+    frames = [_frame(lay, w, h, rng)[0] for _ in range(5)]
+    one = PlaneEngine(u, "nv12", zero_copy=zero_copy, transfer_queue=False)
+    two = PlaneEngine(u, "nv12", zero_copy=zero_copy, transfer_queue=True, slots=2)
+    assert two.transfer_queue is not two.queue and one.transfer_queue is one.queue
+    expect = [planes_of(one(f), lay) for f in frames]
+    pending = [two.submit(f) for f in frames]
+    got = [planes_of(p.wait(), lay) for p in pending]
+    for e, g in zip(expect, got):
+        for pe, pg in zip(e, g):
+            np.testing.assert_array_equal(pe, pg)
+    assert any(not np.array_equal(a, b) for a, b in zip(expect[0], expect[1]))

@@ -68,6 +68,13 @@ class PlaneEngine(Engine):
         Own queue with profiling: :meth:`stage_seconds` then reports device time per stage.
     zero_copy : bool or None
         Write results into the output frames in place (None: on host-unified devices).
+    transfer_queue : bool or None
+        Uploads and downloads on a queue of their own, ordered against the kernels by events
+        (each slot's upload waits for the kernel that last read it, each kernel for its
+        uploads and for the download that last read its slot's output), so that a discrete
+        GPU copies one frame while it resamples another. None: where the frames are copied
+        (not zero-copy); on host-unified memory there is nothing to overlap (the copies run
+        on the same cores as the kernels) and one in-order queue does it all.
     interpolation : {"nearest", "linear", "cubic"}
         With a DistortionMap: the resampling.
     fill : float or sequence of floats
@@ -80,7 +87,7 @@ class PlaneEngine(Engine):
 
     def __init__(self, source, pix_fmt, chroma_siting=None, colorspace=None,
                  color_range=None, slots=2, profile=False, zero_copy=None,
-                 interpolation="linear", fill=0):
+                 interpolation="linear", fill=0, transfer_queue=None):
         dmap = getattr(source, "distortion_map", source)
         if source is not dmap:                           # an Undistorter: its settings
             interpolation, fill = source.interpolation, source.fill
@@ -112,7 +119,12 @@ class PlaneEngine(Engine):
             g.kernel = self._kernel_for(g, wide)
         self._pending_profile = []
         self._slots = [self._new_slot() for _ in range(slots)]
+        #: per slot, the events a reuse waits for: (its kernels, its downloads)
+        self._slot_events = [([], []) for _ in range(slots)]
         self._next = 0
+        separate = not self.zero_copy if transfer_queue is None else bool(transfer_queue)
+        self.transfer_queue = cl.CommandQueue(self.context, properties=self.queue.properties) \
+            if separate else self.queue
         self.queue.finish()
 
     # -- set-up -----------------------------------------------------------------------------
@@ -227,26 +239,33 @@ class PlaneEngine(Engine):
         ``out_frame`` (a new frame when None) without waiting; returns a :class:`Pending`
         whose ``wait()`` gives the finished frame. ``frame`` must stay alive until then (the
         Pending holds it); the slot is reused ``slots`` submissions later (the in-order queue
-        orders the reuse). On host-unified devices (PoCL on the CPU) the kernels write into
+        orders the reuse, or with a transfer queue the events of the slot's last use). On
+        host-unified devices (PoCL on the CPU) the kernels write into
         the output frame's planes in place; elsewhere the planes are downloaded."""
         self.check_frame(frame)
         wo, ho = self.out_size
         if out_frame is None:
             av = require("av", "video frames")
             out_frame = av.VideoFrame(wo, ho, self.pix_fmt)
-        slot = self._slots[self._next]
-        self._next = (self._next + 1) % len(self._slots)
-        q = self.queue
+        i = self._next
+        slot, (last_runs, last_downs) = self._slots[i], self._slot_events[i]
+        self._next = (i + 1) % len(self._slots)
+        q, tq = self.queue, self.transfer_queue
+        # one in-order queue orders everything itself; two queues need the events
+        two = tq is not q
         mf = cl.mem_flags
         isz = self._dtype.itemsize
         ups, runs, downs, mapped = [], [], [], []
         for g, (srcs, dsts) in zip(self._geoms, slot):
+            g_ups = []
             for p, buf in zip(g.planes, srcs):
                 plane = frame.planes[p.index]
                 host = np.frombuffer(plane, dtype=np.uint8)
-                ups.append(cl.enqueue_copy(q, buf, host, is_blocking=False,
-                                           **self._copy_args(g, plane.line_size,
-                                                             g.src_size[1], "src")))
+                g_ups.append(cl.enqueue_copy(tq, buf, host, is_blocking=False,
+                                             wait_for=last_runs if two else None,
+                                             **self._copy_args(g, plane.line_size,
+                                                               g.src_size[1], "src")))
+            ups.extend(g_ups)
             stride = np.int32(g.stride_px * g.channels)
             s1 = srcs[1] if g.nplanes == 2 else srcs[0]
             outs = [out_frame.planes[p.index] for p in g.planes]
@@ -259,9 +278,11 @@ class PlaneEngine(Engine):
                 targets = dsts
                 dst_stride = g.grid[0]
             d1 = targets[1] if g.nplanes == 2 else targets[0]
-            runs.append(g.kernel(q, g.grid, LOCAL, srcs[0], s1, stride, g.map_packed,
-                                 targets[0], d1, np.int32(dst_stride), np.int32(g.grid[0]),
-                                 np.int32(g.out_size[0]), np.int32(g.out_size[1])))
+            run = g.kernel(q, g.grid, LOCAL, srcs[0], s1, stride, g.map_packed,
+                           targets[0], d1, np.int32(dst_stride), np.int32(g.grid[0]),
+                           np.int32(g.out_size[0]), np.int32(g.out_size[1]),
+                           wait_for=g_ups + last_downs if two else None)
+            runs.append(run)
             for pl, buf in zip(outs, targets):
                 if self.zero_copy:
                     # map for reading: the host sees what the kernel wrote (a no-op copy
@@ -273,9 +294,14 @@ class PlaneEngine(Engine):
                     downs.append(ev)
                 else:
                     host = np.frombuffer(pl, dtype=np.uint8)
-                    downs.append(cl.enqueue_copy(q, host, buf, is_blocking=False,
+                    downs.append(cl.enqueue_copy(tq, host, buf, is_blocking=False,
+                                                 wait_for=[run] if two else None,
                                                  **self._copy_args(g, pl.line_size,
                                                                    g.out_size[1], "dst")))
+        if two:
+            self._slot_events[i] = (runs, downs)
+            q.flush()           # a wait on one queue's event must not wait on the other's
+            tq.flush()
         if self.profile:
             self._pending_profile.append((ups, runs, downs))
         return Pending(self, frame, out_frame, downs, mapped)
