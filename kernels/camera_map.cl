@@ -15,6 +15,8 @@
  *
  * Needs: DIST_TERMS (5: Brown-Conrady; 8: + rational k4..k6; 12: + thin prism s1..s4;
  *        14: + tilt; default 14), the structure of the model: which terms are evaluated.
+ *        PROJECTIVE (default 1): 0 when Hinv's last row is (0, 0, 1) (no rectification: w = 1,
+ *        no division; the same values, bit for bit, as the division by 1).
  * Kernel: camera_map -- see its argument list; work-item (i, y) maps the LANES = 8 output
  * pixels x = 8 i .. 8 i + 7 of row y, in explicit double8 vectors (PoCL leaves the scalar
  * form of this kernel unvectorised: measured 3.5x slower, bench/bench_undistort.py).
@@ -27,6 +29,9 @@
 
 #ifndef DIST_TERMS
 #define DIST_TERMS 14               /* every term: right for any model, only slower */
+#endif
+#ifndef PROJECTIVE
+#define PROJECTIVE 1
 #endif
 
 /* Arguments:
@@ -51,8 +56,12 @@ __kernel void camera_map(__global float *map, const int w_out, const int h_out,
     const double v = (double)py;
     const double8 hx = prm[0] * u + prm[1] * v + prm[2];
     const double8 hy = prm[3] * u + prm[4] * v + prm[5];
+#if PROJECTIVE
     const double8 hw = prm[6] * u + prm[7] * v + prm[8];
     const double8 x = hx / hw, y = hy / hw;
+#else
+    const double8 x = hx, y = hy;
+#endif
     const double8 r2 = x * x + y * y;
     __constant const double *k = prm + 14;
     double8 l = 1.0 + r2 * (k[0] + r2 * (k[1] + r2 * k[4]));
@@ -74,7 +83,11 @@ __kernel void camera_map(__global float *map, const int w_out, const int h_out,
     xd = tx;
 #endif
     /* invalid: behind the camera or past the fold */
+#if PROJECTIVE
     const int8 ok = convert_int8((hw > 0.0) & (r2 < r2_max));
+#else
+    const int8 ok = convert_int8(r2 < r2_max);
+#endif
     const float8 none = (float8)(NAN);
     const float8 sx = select(none, convert_float8(prm[9] * xd + prm[10] * yd + prm[11]), ok);
     const float8 sy = select(none, convert_float8(prm[12] * yd + prm[13]), ok);

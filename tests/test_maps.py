@@ -87,6 +87,21 @@ def test_camera_map_matches_twin_to_the_last_pixel_of_a_row(name, device):
     assert np.all(np.abs(m[ok] - twin[ok]) <= 1e-6 * np.abs(twin[ok]) + 1e-6)
 
 
+def test_camera_map_without_rectification_skips_the_division_bit_for_bit(device, monkeypatch):
+    """No R: the output rays' last row is (0, 0, 1), and camera_map builds without the
+    projective division (PROJECTIVE=0), the same map bit for bit as the division by w = 1."""
+    from gpudist.maps import camera
+    model = CAMERA["14 terms"]
+    hinv = np.linalg.inv(DistortionMap(model, SIZE, device=device).new_camera_matrix)
+    assert camera.cl_defines(model, hinv)["PROJECTIVE"] == 0
+    fast = DistortionMap(model, SIZE, device=device).host()
+    original = camera.cl_defines
+    monkeypatch.setattr(camera, "cl_defines", lambda m, h=None: dict(original(m, h),
+                                                                     PROJECTIVE=1))
+    slow = DistortionMap(model, SIZE, device=device).host()
+    assert fast.tobytes() == slow.tobytes() and np.isfinite(fast).any()
+
+
 def test_host_map_is_read_only_and_read_once(device):
     dm = DistortionMap(RADIAL["even"], SIZE, device=device)
     m = dm.host()

@@ -25,9 +25,12 @@ def grid(u):
     return u.model.grid_of(u.new_camera_matrix)
 
 
-def cl_defines(model):
-    """The build options of kernels/camera_map.cl for ``model``: the terms it uses."""
-    return dict(DIST_TERMS=model.dist.size)
+def cl_defines(model, hinv=None):
+    """The build options of kernels/camera_map.cl for ``model``: the terms it uses, and
+    whether the output rays ``hinv`` (N R)^-1 need the projective division (not when its last
+    row is exactly (0, 0, 1))."""
+    affine = hinv is not None and np.array_equal(hinv[2], (0.0, 0.0, 1.0))
+    return dict(DIST_TERMS=model.dist.size, PROJECTIVE=0 if affine else 1)
 
 
 def build(u):
@@ -36,9 +39,10 @@ def build(u):
     m = u.model
     NR = u.new_camera_matrix if u.R is None else u.new_camera_matrix @ u.R
     tilt = np.eye(3) if m.tilt is None else m.tilt
-    prm = np.concatenate([np.linalg.inv(NR).ravel(), [m.fx, m.skew, m.cx, m.fy, m.cy],
+    hinv = np.linalg.inv(NR)
+    prm = np.concatenate([hinv.ravel(), [m.fx, m.skew, m.cx, m.fy, m.cy],
                           m.dist_full, tilt.ravel()]).astype(np.float64)
-    kernel = u.kernel("camera_map.cl", "camera_map", **cl_defines(m))
+    kernel = u.kernel("camera_map.cl", "camera_map", **cl_defines(m, hinv))
     w, h = u.out_size
     u.run(kernel, (round_up(-(-w // LANES), 8), round_up(h, 4)), (8, 4), u.buffer, np.int32(w),
           np.int32(h), u.to_device(prm), np.float64(m.fold_radius2), label="camera_map")
