@@ -9,6 +9,7 @@ import numpy as np
 import pyopencl as cl
 
 from ..errors import DeviceError
+from . import recycled
 from .device import DeviceInfo, choose_device
 from .program import build_program
 
@@ -114,10 +115,11 @@ class Engine:
         """``(array, buffer)``: a read-write device buffer for an array of ``shape`` and
         ``dtype``. On host-unified devices (PoCL on the CPU) the buffer wraps a fresh numpy
         ``array`` (no copy either way, and memory from the host's allocator, reused as
-        numpy's is); elsewhere ``array`` is None and the buffer is device memory."""
+        numpy's is, large arrays through :mod:`gpudist.cl.recycled`); elsewhere ``array`` is
+        None and the buffer is device memory."""
         if not self.device.host_unified_memory:
             return None, self.empty(int(np.prod(shape)) * np.dtype(dtype).itemsize)
-        array = np.empty(shape, dtype=dtype)
+        array = recycled.empty(shape, dtype)
         mf = cl.mem_flags
         return array, cl.Buffer(self.context, mf.READ_WRITE | mf.USE_HOST_PTR, hostbuf=array)
 
