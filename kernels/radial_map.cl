@@ -309,6 +309,19 @@ __kernel void radial_map_full(__global float2 *map, __global const uchar *slow, 
     }
 }
 
+/* P(w) and P'(w) of an even model, L(rho) = P(rho^2): P(w) = sum_i k_2i w^i. */
+inline double2 even_poly(__constant const double *k, const double w)
+{
+    double p = k[2 * ((NCOEF - 1) / 2)];
+    double dp = 0.0;
+    #pragma unroll
+    for (int i = (NCOEF - 1) / 2 - 1; i >= 0; --i) {
+        dp = dp * w + p;
+        p = p * w + k[2 * i];
+    }
+    return (double2)(p, dp);
+}
+
 /* -- Even models (k_j = 0 for every odd j, the usual (k2, k4) fit): the same solve in the
  * squared radius u = rh^2, without a square root or a division per pixel. With w = lambda^2 u
  * and P(w) = sum_i k_2i w^i, P(lambda) of the seed (section 5.4) is, up to sign,
@@ -318,13 +331,8 @@ __kernel void radial_map_full(__global float2 *map, __global const uchar *slow, 
 inline double2 even_residual(__constant const double *k, const double lam, const double u)
 {
     const double w = lam * lam * u;
-    double p = k[2 * ((NCOEF - 1) / 2)];
-    double dp = 0.0;
-    #pragma unroll
-    for (int i = (NCOEF - 1) / 2 - 1; i >= 0; --i) {
-        dp = dp * w + p;
-        p = p * w + k[2 * i];
-    }
+    const double2 pp = even_poly(k, w);
+    const double p = pp.x, dp = pp.y;
 #if MODEL_KIND == 0
     return (double2)(lam * p - 1.0, p + 2.0 * w * dp);
 #else
@@ -409,27 +417,23 @@ __kernel void radial_map_even(__global float *map, __global uchar *slow, const i
  * lambda - L(rho) (division), rho = lambda rh (seed, section 5.4): dlambda/drh = -F_rh / F_lam
  * with F_lam = g'(rho) (polynomial) or 1 - rh L'(rho) (division), F_rh = lambda^2 L'(rho)
  * (polynomial) or -lambda L'(rho) (division); dlambda/du = dlambda/drh / (2 rh), written
- * without the division so that it holds at rh = 0 (L'(rho) = 2 rho P'(w) for an even L). */
+ * without the division so that it holds at rh = 0 (L'(rho) = 2 rho P'(w) for an even L).
+ * Returns (F / F_lam, the Newton correction of lambda, and dlambda/ds). */
 inline double2 lambda_slope(__constant const double *k, const double lam, const double rh)
 {
     const double rho = lam * rh;
     const double2 l = poly_and_deriv(k, rho);
 #if EVEN
-    const double w = rho * rho;
-    double dp = 0.0, p = k[2 * ((NCOEF - 1) / 2)];
-    #pragma unroll
-    for (int i = (NCOEF - 1) / 2 - 1; i >= 0; --i) {
-        dp = dp * w + p;
-        p = p * w + k[2 * i];
-    }
-    const double dl = lam * dp;                 /* L'(rho) / (2 rh) */
+    const double dl = lam * even_poly(k, rho * rho).y;      /* L'(rho) / (2 rh) */
 #else
     const double dl = l.y;
 #endif
 #if MODEL_KIND == 0
-    return (double2)(lam * l.x - 1.0, -lam * lam * dl / (l.x + rho * l.y));
+    const double f_lam = l.x + rho * l.y;
+    return (double2)((lam * l.x - 1.0) / f_lam, -lam * lam * dl / f_lam);
 #else
-    return (double2)(lam - l.x, lam * dl / (1.0 - rh * l.y));
+    const double f_lam = 1.0 - rh * l.y;
+    return (double2)((lam - l.x) / f_lam, lam * dl / f_lam);
 #endif
 }
 
@@ -484,15 +488,7 @@ __kernel void radial_hermite_cells(__global const double2 *table, __global const
         const double s = (j + t) * ds;
         const double rh = EVEN ? sqrt(s) : s;
         const double lam = c.x + t * (c.y + t * (c.z + t * c.w));
-        /* the Newton correction -F / F_lam in lambda */
-        const double rho = lam * rh;
-        const double2 l = poly_and_deriv(k, rho);
-#if MODEL_KIND == 0
-        const double err = (lam * l.x - 1.0) / (l.x + rho * l.y);
-#else
-        const double err = (lam - l.x) / (1.0 - rh * l.y);
-#endif
-        ok = ok && fabs(err) * rh <= tol_px;
+        ok = ok && fabs(lambda_slope(k, lam, rh).x) * rh <= tol_px;
     }
     status[j] = ok ? 1 : 0;
 }
