@@ -1,5 +1,6 @@
 """The map of a RadialModel on the device (kernels/radial_map.cl): the per-pixel inverse of the
-radial model, guided by a table of the selected roots over the radii of the output grid."""
+radial model, a certified interpolant of it where the model is smooth over the output grid,
+else solved per pixel guided by a table of the selected roots over the grid's radii."""
 import numpy as np
 import pyopencl as cl
 import pyopencl.cltypes as cltypes
@@ -14,8 +15,9 @@ RADIUS_TABLE_SIZE = 4096
 FULL_SPAN = 64
 #: output pixels per work-item of radial_map / radial_map_even (LANES of the kernel)
 LANES = 8
-#: cells of the table the interpolated map reads (32 bytes each: 32 KiB stays in the L1 cache)
-#: and the largest error of its interpolant, checked at every cell's midpoint (px, source radius)
+#: cells of the table the interpolated map reads (32 bytes each: 32 KiB, L1-sized) and the
+#: largest error of its interpolant, checked at t = 1/4, 1/2, 3/4 of every cell (px, in the
+#: source radius; the float32 map rounds by up to 1e-6 px at 16 px, 6e-5 px at 1000 px)
 HERMITE_CELLS = 1024
 HERMITE_TOL_PX = 1e-8
 
@@ -48,8 +50,9 @@ def build(u):
 def build_interpolated(u, even, k_buf, iv_buf, n_iv, r_max):
     """The map from the cubic Hermite interpolant of lambda over HERMITE_CELLS cells
     (kernels/radial_map.cl, radial_hermite_*), when every cell keeps one interval of monotony
-    and its interpolant is within HERMITE_TOL_PX of the root at its midpoint; False (nothing
-    written to the map) when some cell does not."""
+    and its interpolant is within HERMITE_TOL_PX of the root at its quarter points (the
+    midpoint bounds the h^4 remainder); False (nothing written to the map) when some cell
+    does not."""
     model = u.model
     defines = dict(cl_defines(model), EVEN=int(even))
     n = HERMITE_CELLS + 2       # the last cell, past the farthest corner, is never read
