@@ -465,15 +465,42 @@ __kernel void radial_hermite_table(__global double2 *table, __global int *which,
     which[j] = isfinite(lam) && isfinite(slope) ? m : -1;
 }
 
+/* Whether the table entries i0 .. i1 (clipped to 0 .. n - 1) all chose interval which[j]. */
+inline bool one_interval(__global const int *which, const int n, const int j, const int i0,
+                         const int i1)
+{
+    bool ok = which[j] >= 0;
+    for (int i = max(i0, 0); i <= min(i1, n - 1); ++i)
+        ok = ok && which[i] == which[j];
+    return ok;
+}
+
+/* Whether the interpolant c of cell j is within tol_px of the root in the source radius at
+ * t (one Newton step of F). */
+inline bool near_root(__constant const double *k, const double4 c, const int j, const double t,
+                      const double ds, const double tol_px)
+{
+    const double s = fmax((j + t) * ds, 0.0);
+    const double rh = EVEN ? sqrt(s) : s;
+    const double lam = c.x + t * (c.y + t * (c.z + t * c.w));
+    return fabs(lambda_slope(k, lam, rh).x) * rh <= tol_px;
+}
+
 /* Cell j (j < n - 1): the cubic lambda(s_j + t ds) = c.x + t (c.y + t (c.z + t c.w)) of the
- * Hermite interpolant of its ends, and its status: 1 when both ends chose the same interval
- * and the interpolant at t = 1/4, 1/2, 3/4 is within tol_px of the root in the source radius
- * (one Newton step of F). The midpoint bounds the remainder; the quarters also catch a wrong
- * slope, to which the midpoint is blind when the error is the same at both ends. */
+ * Hermite interpolant of its ends, and its status bits:
+ *   1  both ends chose the same interval and the interpolant at t = 1/4, 1/2, 3/4 is within
+ *      tol_px of the root in the source radius (one Newton step of F). The midpoint bounds the
+ *      remainder; the quarters also catch a wrong slope, to which the midpoint is blind when
+ *      the error is the same at both ends.
+ *   2, 4  besides, the same holds on the cell widened by reach.x (bit 2), reach.y (bit 4)
+ *      cells on each side, t = -reach .. 1 + reach, every table entry there on that interval:
+ *      the cubic then serves every pixel of a lane group whose centre lies in the cell
+ *      (radial_hermite_map_grouped). The remainder h^4 t^2 (1 - t)^2 lambda^(4)(xi) / 4!
+ *      peaks at the widened ends, where it is checked. */
 __kernel void radial_hermite_cells(__global const double2 *table, __global const int *which,
                                    __global double4 *cells, __global uchar *status, const int n,
                                    const double ds, const double tol_px,
-                                   __constant const double *k)
+                                   __constant const double *k, const double2 reach)
 {
     const int j = get_global_id(0);
     if (j >= n - 1)
@@ -482,15 +509,19 @@ __kernel void radial_hermite_cells(__global const double2 *table, __global const
     const double d = b.x - a.x;
     const double4 c = (double4)(a.x, a.y, 3.0 * d - 2.0 * a.y - b.y, a.y + b.y - 2.0 * d);
     cells[j] = c;
-    bool ok = which[j] >= 0 && which[j] == which[j + 1];
-    for (int q = 1; q <= 3; ++q) {
-        const double t = 0.25 * q;
-        const double s = (j + t) * ds;
-        const double rh = EVEN ? sqrt(s) : s;
-        const double lam = c.x + t * (c.y + t * (c.z + t * c.w));
-        ok = ok && fabs(lambda_slope(k, lam, rh).x) * rh <= tol_px;
+    bool ok = one_interval(which, n, j, j, j + 1);
+    for (int q = 1; q <= 3; ++q)
+        ok = ok && near_root(k, c, j, 0.25 * q, ds, tol_px);
+    uchar bits = ok ? 1 : 0;
+    for (int g = 0; g < 2; ++g) {
+        const double r = g == 0 ? reach.x : reach.y;
+        const int m = (int)ceil(r);
+        const bool wide = ok && one_interval(which, n, j, j - m, j + 1 + m)
+                          && near_root(k, c, j, -r, ds, tol_px)
+                          && near_root(k, c, j, 1.0 + r, ds, tol_px);
+        bits |= wide ? (uchar)(2 << g) : (uchar)0;
     }
-    status[j] = ok ? 1 : 0;
+    status[j] = bits;
 }
 
 /* The map from the Hermite cells: arguments as radial_map's, cells radial_hermite_cells',
@@ -516,6 +547,57 @@ __kernel void radial_hermite_map(__global float *map, const int w_out, const int
     const double8 a = t - convert_double8(j);
     const cells8 c = load_cells8(cells, j);
     const double8 lam = c.x + a * (c.y + a * (c.z + a * c.w));
+    store_map8(map + 2 * (py * w_out + px0), convert_float8(center.x + lam * dx),
+               convert_float8(center.y + lam * dy), w_out - px0);
+}
+
+
+/* The map from the widened Hermite cells (status bit 2 or 4 of radial_hermite_cells, the host
+ * checks): arguments as radial_hermite_map's. Each group of GROUP lanes (4 or 8) of a
+ * work-item reads the one cell holding its centre s_c = (s_first + s_last) / 2, a broadcast
+ * load instead of one gathered record per lane; every lane of the group lies within the
+ * widened cell (the host's reach bounds |s - s_c| over GROUP pixels). Lanes past the row end
+ * take the row's last pixel, so that the centre stays on the grid the table covers. */
+#ifndef GROUP
+#define GROUP 8
+#endif
+__kernel void radial_hermite_map_grouped(__global float *restrict map, const int w_out, const int h_out,
+                                         const double2 origin, const double step,
+                                         const double2 center,
+                                         __global const double4 *restrict cells,
+                                         const int n_table, const double inv_ds)
+{
+    const int px0 = get_global_id(0) * LANES, py = get_global_id(1);
+    if (px0 >= w_out || py >= h_out)
+        return;
+    const double8 x = fmin(LANE_X + (double)px0, (double)(w_out - 1));
+    const double8 dx = origin.x + step * x - center.x;
+    const double dy = origin.y + step * py - center.y;
+    const double8 u2 = dx * dx + dy * dy;
+#if EVEN
+    const double8 s = u2 * inv_ds;
+#else
+    const double8 s = sqrt(u2) * inv_ds;
+#endif
+    const double last = (double)(n_table - 2);
+#if GROUP == 8
+    const int j = (int)fmin(0.5 * (s.s0 + s.s7), last);
+    const double4 c = cells[j];
+    const double8 a = s - (double)j;
+    const double8 lam = c.x + a * (c.y + a * (c.z + a * c.w));
+#elif GROUP == 4
+    const int j0 = (int)fmin(0.5 * (s.s0 + s.s3), last);
+    const int j1 = (int)fmin(0.5 * (s.s4 + s.s7), last);
+    const double4 c0 = cells[j0], c1 = cells[j1];
+    const double8 a = s - (double8)((double4)((double)j0), (double4)((double)j1));
+    const double8 cx = (double8)((double4)(c0.x), (double4)(c1.x));
+    const double8 cy = (double8)((double4)(c0.y), (double4)(c1.y));
+    const double8 cz = (double8)((double4)(c0.z), (double4)(c1.z));
+    const double8 cw = (double8)((double4)(c0.w), (double4)(c1.w));
+    const double8 lam = cx + a * (cy + a * (cz + a * cw));
+#else
+#error "GROUP: expected 4 or 8"
+#endif
     store_map8(map + 2 * (py * w_out + px0), convert_float8(center.x + lam * dx),
                convert_float8(center.y + lam * dy), w_out - px0);
 }

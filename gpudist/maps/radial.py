@@ -20,6 +20,8 @@ LANES = 8
 #: source radius; the float32 map rounds by up to 1e-6 px at 16 px, 6e-5 px at 1000 px)
 HERMITE_CELLS = 1024
 HERMITE_TOL_PX = 1e-8
+#: pixels per lane group of radial_hermite_map_grouped that read one cell, widest first
+GROUPS = (8, 4)
 
 
 def cl_defines(model):
@@ -52,7 +54,8 @@ def build_interpolated(u, even, k_buf, iv_buf, n_iv, r_max):
     (kernels/radial_map.cl, radial_hermite_*), when every cell keeps one interval of monotony
     and its interpolant is within HERMITE_TOL_PX of the root at its quarter points (the
     midpoint bounds the h^4 remainder); False (nothing written to the map) when some cell
-    does not."""
+    does not. Where every cell also passes on its widening by the reach of a lane group
+    (:func:`group_reach`), each group of 8 (else 4) pixels reads one cell."""
     model = u.model
     defines = dict(cl_defines(model), EVEN=int(even))
     n = HERMITE_CELLS + 2       # the last cell, past the farthest corner, is never read
@@ -63,19 +66,37 @@ def build_interpolated(u, even, k_buf, iv_buf, n_iv, r_max):
     u.run(u.kernel("radial_map.cl", "radial_hermite_table", **defines), (round_up(n, 64),),
           (64,), table, which, np.int32(n), np.float64(ds), k_buf, iv_buf, np.int32(n_iv),
           np.float64(LAMBDA_MAX), label="radial_hermite_table")
+    reach = [group_reach(g, even, u.step, r_max, ds) for g in (8, 4)]
     u.run(u.kernel("radial_map.cl", "radial_hermite_cells", **defines), (round_up(n, 64),),
           (64,), table, which, cells, status_buf, np.int32(n), np.float64(ds),
-          np.float64(HERMITE_TOL_PX), k_buf, label="radial_hermite_cells")
+          np.float64(HERMITE_TOL_PX), k_buf, cltypes.make_double2(*reach),
+          label="radial_hermite_cells")
     cl.enqueue_copy(u.queue, status, status_buf)      # blocking: the choice is the host's
-    if not status[:-1].all():
+    passed = np.bitwise_and.reduce(status[:-1])
+    if not passed & 1:
         return False
+    group = next((g for g, bit in ((8, 2), (4, 4)) if g in GROUPS and passed & bit), None)
+    name = "radial_hermite_map" if group is None else "radial_hermite_map_grouped"
+    if group is not None:
+        defines["GROUP"] = group
     w, h = u.out_size
-    u.run(u.kernel("radial_map.cl", "radial_hermite_map", **defines),
+    u.run(u.kernel("radial_map.cl", name, **defines),
           (round_up(-(-w // LANES), 8), round_up(h, 8)), (8, 8), u.buffer, np.int32(w),
           np.int32(h), cltypes.make_double2(*u.origin), np.float64(u.step),
           cltypes.make_double2(*model.center), cells, np.int32(n), np.float64(1.0 / ds),
-          label="radial_hermite_map")
+          label=name)
     return True
+
+
+def group_reach(group, even, step, r_max, ds):
+    """How far (in cells) the s of ``group`` consecutive pixels of a row, spanning L = (group
+    - 1) step, may lie from their centre s_c = (s_first + s_last) / 2. Both s are convex along
+    the row. rh is 1-Lipschitz: |s - s_c| <= L / 2. u = rh^2 has |u_last - u_first| <= 2 r_max L
+    and lies at most (L / 2)^2 below its chord: |s - s_c| <= r_max L + L^2 / 4. With a
+    relative margin for rounding."""
+    span = (group - 1) * step
+    half = span * r_max + span ** 2 / 4 if even else span / 2
+    return half / ds * (1 + 1e-6) + 1e-6
 
 
 def build_solved(u, even, k_buf, iv_buf, iv, r_max):
