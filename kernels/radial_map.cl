@@ -16,9 +16,12 @@
  * radial_table_cells_even, the 16-byte record of even models),
  * radial_map (per pixel, guided by the table; 8 pixels per work-item in double8 vectors),
  * radial_map_full (the full selection for the pixels radial_map left), and radial_table_even /
- * radial_map_even, the same in rh^2 for models without odd powers -- see their arguments.
+ * radial_map_even, the same in rh^2 for models without odd powers; the interpolated map
+ * radial_hermite_table, radial_hermite_cells, radial_hermite_map (per lane) and
+ * radial_hermite_map_grouped (per lane group) -- see their arguments.
  * Build options besides NCOEF, MODEL_KIND: FULL_SPAN, pixels per work-item of radial_map_full
- * (default 64).
+ * (default 64); EVEN (radial_hermite_*: the table in rh^2, default 0); GROUP, lanes per cell
+ * read of radial_hermite_map_grouped (4 or 8, default 8).
  * Precision: float64 throughout (root selection near folds needs it); the map is stored float32.
  */
 #include "common.clh"
@@ -475,15 +478,19 @@ inline bool one_interval(__global const int *which, const int n, const int j, co
     return ok;
 }
 
-/* Whether the interpolant c of cell j is within tol_px of the root in the source radius at
- * t (one Newton step of F). */
-inline bool near_root(__constant const double *k, const double4 c, const int j, const double t,
-                      const double ds, const double tol_px)
+/* The radius at s = (j + t) ds (clamped to s >= 0), and the distance of the interpolant c of
+ * cell j there to the root, in lambda (one Newton step of F). */
+inline double radius_at(const int j, const double t, const double ds)
 {
     const double s = fmax((j + t) * ds, 0.0);
-    const double rh = EVEN ? sqrt(s) : s;
+    return EVEN ? sqrt(s) : s;
+}
+
+inline double lambda_error(__constant const double *k, const double4 c, const int j,
+                           const double t, const double ds)
+{
     const double lam = c.x + t * (c.y + t * (c.z + t * c.w));
-    return fabs(lambda_slope(k, lam, rh).x) * rh <= tol_px;
+    return fabs(lambda_slope(k, lam, radius_at(j, t, ds)).x);
 }
 
 /* Cell j (j < n - 1): the cubic lambda(s_j + t ds) = c.x + t (c.y + t (c.z + t c.w)) of the
@@ -493,10 +500,11 @@ inline bool near_root(__constant const double *k, const double4 c, const int j, 
  *      remainder; the quarters also catch a wrong slope, to which the midpoint is blind when
  *      the error is the same at both ends.
  *   2, 4  besides, the same holds on the cell widened by reach.x (bit 2), reach.y (bit 4)
- *      cells on each side, t = -reach .. 1 + reach, every table entry there on that interval:
- *      the cubic then serves every pixel of a lane group whose centre lies in the cell
- *      (radial_hermite_map_grouped). The remainder h^4 t^2 (1 - t)^2 lambda^(4)(xi) / 4!
- *      peaks at the widened ends, where it is checked. */
+ *      cells on each side, t = -reach .. 1 + reach (s >= 0), every table entry there on that
+ *      interval: the cubic then serves every pixel of a lane group whose centre lies in the
+ *      cell (radial_hermite_map_grouped). The remainder h^4 t^2 (1 - t)^2 lambda^(4)(xi) / 4!
+ *      peaks at the widened ends, where its lambda error is checked times the largest radius
+ *      of the widening (a bound in px anywhere inside). */
 __kernel void radial_hermite_cells(__global const double2 *table, __global const int *which,
                                    __global double4 *cells, __global uchar *status, const int n,
                                    const double ds, const double tol_px,
@@ -511,14 +519,16 @@ __kernel void radial_hermite_cells(__global const double2 *table, __global const
     cells[j] = c;
     bool ok = one_interval(which, n, j, j, j + 1);
     for (int q = 1; q <= 3; ++q)
-        ok = ok && near_root(k, c, j, 0.25 * q, ds, tol_px);
+        ok = ok && lambda_error(k, c, j, 0.25 * q, ds) * radius_at(j, 0.25 * q, ds) <= tol_px;
     uchar bits = ok ? 1 : 0;
     for (int g = 0; g < 2; ++g) {
+        /* the ends of the widening (not below s = 0), in lambda times the largest radius */
         const double r = g == 0 ? reach.x : reach.y;
         const int m = (int)ceil(r);
+        const double t0 = fmax(-r, -(double)j), rh1 = radius_at(j, 1.0 + r, ds);
         const bool wide = ok && one_interval(which, n, j, j - m, j + 1 + m)
-                          && near_root(k, c, j, -r, ds, tol_px)
-                          && near_root(k, c, j, 1.0 + r, ds, tol_px);
+                          && lambda_error(k, c, j, t0, ds) * rh1 <= tol_px
+                          && lambda_error(k, c, j, 1.0 + r, ds) * rh1 <= tol_px;
         bits |= wide ? (uchar)(2 << g) : (uchar)0;
     }
     status[j] = bits;

@@ -41,27 +41,88 @@ def _one_float32_rounding(m, twin, extra_px):
     return np.abs(m - twin) <= half + extra_px
 
 
-@pytest.mark.parametrize("name", sorted(RADIAL))
-def test_smooth_radial_maps_are_the_interpolant_within_one_float32_rounding(name, device,
-                                                                            monkeypatch):
-    """The interpolated map (kernels/radial_map.cl radial_hermite_*) is taken for smooth
-    models, and its error (HERMITE_TOL_PX, checked per cell) vanishes under the float32
-    store's rounding, at coordinates up to 640 px."""
+def _interpolated_map(model, size, device, monkeypatch, groups=None):
+    """The map of ``model`` on ``size`` (the solved map refused), its map kernel's label and
+    its float64 twin; ``groups`` replaces radial.GROUPS."""
     from gpudist.maps import radial
 
     def refused(*args):
         raise AssertionError("the solved map was built: some cell was refused")
     monkeypatch.setattr(radial, "build_solved", refused)
+    if groups is not None:
+        monkeypatch.setattr(radial, "GROUPS", groups)
+    dmap = DistortionMap(model, size, device=device, profile=True)
+    m = dmap.host()
+    twin = ref.radial_map(model, size)
+    assert np.isfinite(twin).all() and np.isfinite(m).all()
+    return m, dmap.log_profile()[-1][0], twin
+
+
+@pytest.mark.parametrize("name", sorted(RADIAL))
+def test_smooth_radial_maps_are_the_interpolant_within_one_float32_rounding(name, device,
+                                                                            monkeypatch):
+    """The interpolated map (kernels/radial_map.cl radial_hermite_*) is taken for smooth
+    models, and its error (HERMITE_TOL_PX, checked per cell) vanishes under the float32
+    store's rounding, at coordinates up to 640 px. These models bend too much over a lane
+    group (up to 50 % at the corner) for the widened cells: one cell read per pixel."""
     model = RADIAL[name]
     size = (640, 200)
     scale = SIZE[0] / size[0]          # the same distortion over the wider frame
     big = RadialModel(((size[0] - 1) / 2 + 1.5, (size[1] - 1) / 2 - 1.0),
                       model.coeffs * scale ** np.arange(model.coeffs.size), kind=model.kind)
-    m = DistortionMap(big, size, device=device).host()
-    twin = ref.radial_map(big, size)
-    ok = np.isfinite(twin).all(axis=2)
-    assert ok.all() and np.isfinite(m).all()
+    m, kernel, twin = _interpolated_map(big, size, device, monkeypatch)
+    assert kernel == "radial_hermite_map"
     assert _one_float32_rounding(m, twin, 1e-7).all()
+
+
+#: 2 % of distortion at the corner of the 640 x 200 frame (diagonal radius 335 px), and 12 %
+MILD = {"even": ([1.0, 0.0, 0.014 / 335.0 ** 2, 0.0, 0.006 / 335.0 ** 4], "polynomial"),
+        "odd": ([1.0, 0.006 / 335.0, 0.014 / 335.0 ** 2], "polynomial"),
+        "division": ([1.0, 0.0, 0.02 / 335.0 ** 2], "division"),
+        "even 12 %": ([1.0, 0.0, 0.084 / 335.0 ** 2, 0.0, 0.036 / 335.0 ** 4], "polynomial")}
+GROUPED = [(name, groups, kernel) for name in ("division", "even", "odd")
+           for groups, kernel in (((8, 4), "radial_hermite_map_grouped GROUP=8"),
+                                  ((4,), "radial_hermite_map_grouped GROUP=4"),
+                                  ((), "radial_hermite_map"))]
+
+
+@pytest.mark.parametrize("name, groups, kernel", GROUPED + [
+    ("even 12 %", (8, 4), "radial_hermite_map_grouped GROUP=4")])
+def test_mild_radial_maps_read_one_cell_per_lane_group(name, groups, kernel, device,
+                                                       monkeypatch):
+    """A mild model passes the widened cells: each group of 8 (or 4) pixels evaluates one cell
+    (radial_hermite_map_grouped), within one float32 rounding + 1e-7 px of the twin, as the
+    per-lane kernel. At 12 % the 8-pixel widening is refused (its cubic is checked off the
+    cell), the 4-pixel one taken."""
+    size = (640, 200)
+    coeffs, kind = MILD[name]
+    model = RadialModel(((size[0] - 1) / 2 + 1.5, (size[1] - 1) / 2 - 1.0), coeffs, kind=kind)
+    m, used, twin = _interpolated_map(model, size, device, monkeypatch, groups)
+    assert used == kernel
+    assert _one_float32_rounding(m, twin, 1e-7).all()
+
+
+@pytest.mark.parametrize("even", [True, False])
+def test_group_reach_bounds_every_row_group(even):
+    """group_reach bounds |s - s_c| (in cells) over every group of 8 and 4 pixels of every row,
+    the last group of a row clamped to its last pixel as radial_hermite_map_grouped does, and
+    is not loose by more than a few rows' worth (the bound is met near the corners)."""
+    from gpudist.maps import radial
+    rng = np.random.default_rng(5)
+    w, h, step = 83, 31, 1.7
+    c = rng.uniform(-10, 10, 2) + (w * step / 2, h * step / 2)
+    x = np.arange(w) * step - c[0]
+    y = np.arange(h)[:, None] * step - c[1]
+    r_max = np.hypot(np.abs(x).max(), np.abs(y).max())
+    s = x ** 2 + y ** 2 if even else np.hypot(x, y)
+    ds = (r_max ** 2 if even else r_max) / 100
+    for group in (8, 4):
+        idx = np.minimum(np.arange(-(-w // group) * group).reshape(-1, group), w - 1)
+        g = s[:, idx]                                  # (h, groups, group)
+        centre = (g[..., 0] + g[..., -1]) / 2
+        worst = np.abs(g - centre[..., None]).max() / ds
+        reach = radial.group_reach(group, even, step, r_max, ds)
+        assert worst <= reach < 3 * worst
 
 
 def test_a_radial_map_past_a_fold_is_solved_per_pixel(device, monkeypatch):

@@ -84,7 +84,7 @@ def build_interpolated(u, even, k_buf, iv_buf, n_iv, r_max):
           (round_up(-(-w // LANES), 8), round_up(h, 8)), (8, 8), u.buffer, np.int32(w),
           np.int32(h), cltypes.make_double2(*u.origin), np.float64(u.step),
           cltypes.make_double2(*model.center), cells, np.int32(n), np.float64(1.0 / ds),
-          label=name)
+          label=name if group is None else f"{name} GROUP={group}")
     return True
 
 
