@@ -561,7 +561,6 @@ __kernel void radial_hermite_map(__global float *map, const int w_out, const int
                convert_float8(center.y + lam * dy), w_out - px0);
 }
 
-
 /* The map from the widened Hermite cells (status bit 2 or 4 of radial_hermite_cells, the host
  * checks): arguments as radial_hermite_map's. Each group of GROUP lanes (4 or 8) of a
  * work-item reads the one cell holding its centre s_c = (s_first + s_last) / 2, a broadcast
@@ -571,10 +570,9 @@ __kernel void radial_hermite_map(__global float *map, const int w_out, const int
 #ifndef GROUP
 #define GROUP 8
 #endif
-__kernel void radial_hermite_map_grouped(__global float *restrict map, const int w_out, const int h_out,
+__kernel void radial_hermite_map_grouped(__global float *map, const int w_out, const int h_out,
                                          const double2 origin, const double step,
-                                         const double2 center,
-                                         __global const double4 *restrict cells,
+                                         const double2 center, __global const double4 *cells,
                                          const int n_table, const double inv_ds)
 {
     const int px0 = get_global_id(0) * LANES, py = get_global_id(1);
