@@ -281,9 +281,35 @@ def _parabola(s, v):
     they are well conditioned), the minimum-norm solution when they are singular."""
     s2 = s * s
     m1, m2, m3, m4 = s.sum(), s2.sum(), (s2 * s).sum(), (s2 * s2).sum()
-    gram = np.array([[s.size, m1, m2], [m1, m2, m3], [m2, m3, m4]])
-    rhs = np.array([v.sum(), v @ s, v @ s2])
-    return np.linalg.lstsq(gram, rhs, rcond=None)[0]
+    gram = [[float(s.size), float(m1), float(m2)], [float(m1), float(m2), float(m3)],
+            [float(m2), float(m3), float(m4)]]
+    rhs = [float(v.sum()), float(v @ s), float(v @ s2)]
+    out = _solve_spd3(gram, rhs)
+    return np.linalg.lstsq(np.array(gram), np.array(rhs), rcond=None)[0] if out is None else out
+
+
+def _solve_spd3(g, r, rel=1e-9):
+    """Solution of the symmetric positive definite 3 x 3 system g x = r by LDL^T in plain
+    floats (a numpy call costs more than the arithmetic), None when a pivot falls below
+    ``rel`` times its diagonal entry (singular or nearly)."""
+    d0 = g[0][0]
+    if not d0 > 0.0:
+        return None
+    l10, l20 = g[1][0] / d0, g[2][0] / d0
+    d1 = g[1][1] - l10 * g[1][0]
+    if not d1 > rel * g[1][1]:
+        return None
+    l21 = (g[2][1] - l20 * g[1][0]) / d1
+    d2 = g[2][2] - l20 * g[2][0] - l21 * l21 * d1
+    if not d2 > rel * g[2][2]:
+        return None
+    y0 = r[0]
+    y1 = r[1] - l10 * y0
+    y2 = r[2] - l20 * y0 - l21 * y1
+    x2 = y2 / d2
+    x1 = y1 / d1 - l21 * x2
+    x0 = y0 / d0 - l10 * x1 - l20 * x2
+    return np.array([x0, x1, x2])
 
 
 def grow_lines(u, nc, ok, lines, tol, angle_tol_deg=3.0, min_points=30, rounds=3,
@@ -322,7 +348,8 @@ def grow_lines(u, nc, ok, lines, tol, angle_tol_deg=3.0, min_points=30, rounds=3
     # the points in the order of their normal's angle, one coordinate per array: the position
     # tests run on contiguous slices
     index = (angles, np.ascontiguousarray(u[angles.order, 0]),
-             np.ascontiguousarray(u[angles.order, 1]), tol[angles.order])
+             np.ascontiguousarray(u[angles.order, 1]), tol[angles.order],
+             float(np.max(tol, initial=0.0)))
     out = []
     for m, (idx, votes) in enumerate(lines):
         idx = idx[owner[idx] == m]        # less the points an earlier line took
@@ -346,22 +373,30 @@ def grow_lines(u, nc, ok, lines, tol, angle_tol_deg=3.0, min_points=30, rounds=3
 def _grow_once(u, nc, owner, m, idx, sin_tol, angle_tol_deg, reach, index):
     """One growth step of line ``m`` (points ``idx``): the free or own points near the
     parabola through ``idx`` whose normal agrees with the parabola's (sorted indices).
-    ``index``: (AngleIndex of the normals, x, y and tolerance in its order)."""
-    angles, x_s, y_s, tol_s = index
+    ``index``: (AngleIndex of the normals, x, y and tolerance in its order, the largest
+    tolerance)."""
+    angles, x_s, y_s, tol_s, tol_max = index
     n, rho, tdir, t0, half, (a, b, c), (lo, hi) = _bent_fit(u[idx])
     span = hi - lo
     # the parabola's normal turns by at most atan(max |v'|) over the reach
     s_end = 1.0 + 2.0 * reach * span / max(2.0 * half, 1e-9)
     turn = np.arctan((abs(b) + 2.0 * abs(c) * s_end) / half)
     t_lo, t_hi = lo - reach * span, hi + reach * span
+    # |v - rho| <= max |parabola| + tol is necessary: the exact tests run on the points that
+    # pass it (a pixel to spare for rounding)
+    s_lo, s_hi = (t_lo - t0) / half, (t_hi - t0) / half
+    ends = [s_lo, s_hi] + ([-b / (2.0 * c)] if c != 0 and s_lo < -b / (2.0 * c) < s_hi else [])
+    bound = max(abs(a + e * (b + c * e)) for e in ends) + tol_max + 1.0
     near = []
     for sl in angles.window(n, np.deg2rad(angle_tol_deg) + turn):
         xs, ys = x_s[sl], y_s[sl]
-        t = xs * tdir[0] + ys * tdir[1]
+        w = xs * n[0] + ys * n[1] - rho
+        pre = np.nonzero(np.abs(w) <= bound)[0]
+        t = xs[pre] * tdir[0] + ys[pre] * tdir[1]
         sv = (t - t0) / half
-        across = np.abs(xs * n[0] + ys * n[1] - rho - (a + sv * (b + c * sv)))
-        hit = (t >= t_lo) & (t <= t_hi) & (across <= tol_s[sl])
-        near.append(np.nonzero(hit)[0] + sl.start)
+        across = np.abs(w[pre] - (a + sv * (b + c * sv)))
+        hit = (t >= t_lo) & (t <= t_hi) & (across <= tol_s[sl][pre])
+        near.append(pre[hit] + sl.start)
     cand = angles.order[np.concatenate(near)]
     cand = cand[(owner[cand] == m) | (owner[cand] == -1)]
     s = ((u[cand] @ tdir) - t0) / half
