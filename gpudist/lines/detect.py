@@ -185,14 +185,16 @@ class LineDetector:
         peaks = geometry.suppress_peaks(peaks, h.n_theta, n_rho, limit=3 * self.max_lines)
         # distances in distorted pixels: divide the corrected coordinates by the local scale
         # (lines are picked in the corrected frame; the scale only sets the tolerance)
+        angles = geometry.AngleIndex(nc)          # one sort of the normals for both stages
         lines = geometry.extract_lines(rel, nc, ok, peaks, h.n_theta, radius, n_rho, tol=tol,
                                        angle_tol_deg=self.angle_tol,
                                        min_points=self.min_points_for(edges.size),
-                                       max_lines=self.max_lines, scale=scale)
+                                       max_lines=self.max_lines, scale=scale, angles=angles)
         lines = geometry.merge_lines(rel, lines, tol=tol * float(np.median(scale[ok])))
         if grow:
             lines = geometry.grow_lines(rel, nc, ok, lines, tol * scale, self.angle_tol,
-                                        min_points=self.min_points_for(edges.size))
+                                        min_points=self.min_points_for(edges.size),
+                                        angles=angles)
         lines = geometry.split_polarity(nc, lines, self.min_points_for(edges.size))
         if self.min_span:
             diag = float(np.hypot(*edges.size))

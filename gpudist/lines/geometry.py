@@ -95,18 +95,22 @@ def smallest_axis(cov):
     if b == 0.0:
         return (np.array([1.0, 0.0]), a) if a <= c else (np.array([0.0, 1.0]), c)
     lowest = 0.5 * (a + c) - np.hypot(0.5 * (a - c), b)
-    v = (np.array([b, lowest - a]) if abs(lowest - a) >= abs(lowest - c)
-         else np.array([lowest - c, b]))
-    v = v / np.hypot(v[0], v[1])
-    return (-v if v[np.argmax(np.abs(v))] > 0 else v), lowest
+    v0, v1 = (b, lowest - a) if abs(lowest - a) >= abs(lowest - c) else (lowest - c, b)
+    norm = np.hypot(v0, v1)
+    v0, v1 = v0 / norm, v1 / norm
+    if (v0 if abs(v0) >= abs(v1) else v1) > 0:        # scalars: no array until the end
+        v0, v1 = -v0, -v1
+    return np.array([v0, v1]), lowest
 
 
 def _select(u, nc, avail, n, rho, tol, cos_tol):
-    """Available points within ``tol`` (scalar or per point) of the line n . x = rho whose
-    normal agrees with n within the angle of cosine ``cos_tol``."""
+    """Indices of the available points within ``tol`` (scalar or per point) of the line
+    n . x = rho whose normal agrees with n within the angle of cosine ``cos_tol`` (the
+    distance first: the other tests run on the few points near the line)."""
     dist = np.abs(u[:, 0] * n[0] + u[:, 1] * n[1] - rho)
-    agree = np.abs(nc[:, 0] * n[0] + nc[:, 1] * n[1]) >= cos_tol
-    return avail & (dist <= tol) & agree
+    pre = np.nonzero(dist <= tol)[0]
+    agree = np.abs(nc[pre, 0] * n[0] + nc[pre, 1] * n[1]) >= cos_tol
+    return pre[avail[pre] & agree]
 
 
 def _runs(t, gap):
@@ -151,7 +155,7 @@ class AngleIndex:
 
 
 def extract_lines(u, nc, ok, peaks, n_theta, radius, n_rho, tol=2.0, angle_tol_deg=3.0,
-                  min_points=30, max_lines=200, gap=None, scale=None):
+                  min_points=30, max_lines=200, gap=None, scale=None, angles=None):
     """The points of each line, peak by peak, strongest first.
 
     For a peak (theta_j, rho_b): the unassigned points within ``tol`` pixels of the line whose
@@ -170,6 +174,7 @@ def extract_lines(u, nc, ok, peaks, n_theta, radius, n_rho, tol=2.0, angle_tol_d
     scale : (N,) float or None
         Local magnification of the correction at each point: the tolerance of a point is
         ``tol * scale`` corrected pixels (``tol`` distorted pixels).
+    angles : AngleIndex of ``nc`` or None (built here)
 
     Returns
     -------
@@ -180,7 +185,7 @@ def extract_lines(u, nc, ok, peaks, n_theta, radius, n_rho, tol=2.0, angle_tol_d
     tol = tol * (np.ones(u.shape[0]) if scale is None else np.asarray(scale, dtype=np.float64))
     # only points whose own normal is within the angle tolerance can join a line: sort them by
     # the angle of their normal (mod pi) so that each peak tests a contiguous window only
-    index = AngleIndex(nc)
+    index = AngleIndex(nc) if angles is None else angles
     order = index.order
     # column-major: each coordinate of a window is a contiguous run
     u_s, nc_s, tol_s = np.asfortranarray(u[order]), np.asfortranarray(nc[order]), tol[order]
@@ -196,8 +201,8 @@ def extract_lines(u, nc, ok, peaks, n_theta, radius, n_rho, tol=2.0, angle_tol_d
         for sl in slices:
             if sl.stop <= sl.start:
                 continue
-            keep = _select(u_s[sl], nc_s[sl], avail_s[sl], n, rho, tol_s[sl] + extra, cos_tol)
-            found.append(np.nonzero(keep)[0] + sl.start)
+            found.append(_select(u_s[sl], nc_s[sl], avail_s[sl], n, rho, tol_s[sl] + extra,
+                                 cos_tol) + sl.start)
         return np.concatenate(found) if found else np.zeros(0, dtype=np.int64)
 
     lines = []
@@ -313,7 +318,7 @@ def _solve_spd3(g, r, rel=1e-9):
 
 
 def grow_lines(u, nc, ok, lines, tol, angle_tol_deg=3.0, min_points=30, rounds=3,
-               reach=0.5):
+               reach=0.5, angles=None):
     """Lines gathered along their bend: each line's points, extended to every available point
     near the parabola fitted to them (across gaps), strongest line first.
 
@@ -331,6 +336,7 @@ def grow_lines(u, nc, ok, lines, tol, angle_tol_deg=3.0, min_points=30, rounds=3
     tol : float or (N,) tolerance across the parabola, corrected pixels
     angle_tol_deg : a point's normal must agree with the parabola's within this angle
     reach : each round the line may extend by ``reach`` times its span at either end
+    angles : AngleIndex of ``nc`` or None (built here)
 
     Returns
     -------
@@ -344,7 +350,7 @@ def grow_lines(u, nc, ok, lines, tol, angle_tol_deg=3.0, min_points=30, rounds=3
         owner[idx] = m
     owner[~np.asarray(ok, dtype=bool)] = -2
     sin_tol = np.sin(np.deg2rad(angle_tol_deg))
-    angles = AngleIndex(nc)
+    angles = AngleIndex(nc) if angles is None else angles
     # the points in the order of their normal's angle, one coordinate per array: the position
     # tests run on contiguous slices
     index = (angles, np.ascontiguousarray(u[angles.order, 0]),
