@@ -354,8 +354,7 @@ def grow_lines(u, nc, ok, lines, tol, angle_tol_deg=3.0, min_points=30, rounds=3
     # the points in the order of their normal's angle, one coordinate per array: the position
     # tests run on contiguous slices
     index = (angles, np.ascontiguousarray(u[angles.order, 0]),
-             np.ascontiguousarray(u[angles.order, 1]), tol[angles.order],
-             float(np.max(tol, initial=0.0)))
+             np.ascontiguousarray(u[angles.order, 1]), tol[angles.order], _largest(tol))
     out = []
     for m, (idx, votes) in enumerate(lines):
         idx = idx[owner[idx] == m]        # less the points an earlier line took
@@ -374,6 +373,12 @@ def grow_lines(u, nc, ok, lines, tol, angle_tol_deg=3.0, min_points=30, rounds=3
         owner[idx] = -3 - m                # taken for good
         out.append((np.sort(idx), votes))
     return out
+
+
+def _largest(tol):
+    """The largest tolerance, inf when one is not finite (the pre-selection then keeps all)."""
+    top = float(np.max(tol, initial=0.0))
+    return top if np.isfinite(top) else np.inf
 
 
 def _grow_once(u, nc, owner, m, idx, sin_tol, angle_tol_deg, reach, index):
