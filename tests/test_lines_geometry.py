@@ -121,6 +121,36 @@ def test_grow_lines_follows_a_bent_line():
     assert idx.max() < 601 and idx.size > 550
 
 
+def test_parabola_solve_matches_lstsq_and_falls_back_when_singular(rng):
+    """The plain-float LDL^T solve of the parabola's normal equations agrees with lstsq; with
+    only two distinct positions (singular) it gives lstsq's minimum-norm solution."""
+    s = rng.uniform(-1, 1, 80)
+    v = 0.3 + 0.2 * s - 1.5 * s * s + rng.normal(0, 0.05, 80)
+    design = np.column_stack([np.ones_like(s), s, s * s])
+    np.testing.assert_allclose(G._parabola(s, v), np.linalg.lstsq(design, v, rcond=None)[0],
+                               rtol=0, atol=1e-12)
+    s2, v2 = np.array([0.5, 0.5, -1.0, -1.0]), np.array([1.0, 2.0, 3.0, 4.0])
+    assert G._solve_spd3([[4.0, -1.0, 2.5], [-1.0, 2.5, -1.75], [2.5, -1.75, 2.125]],
+                         [10.0, -5.5, 7.75]) is None
+    gram = np.array([[4.0, -1.0, 2.5], [-1.0, 2.5, -1.75], [2.5, -1.75, 2.125]])
+    np.testing.assert_allclose(G._parabola(s2, v2), np.linalg.lstsq(
+        gram, [10.0, -5.5, 7.75], rcond=None)[0], atol=1e-12)
+
+
+def test_grow_lines_with_a_tolerance_that_is_not_finite():
+    """A point of infinite tolerance may still join and one of NaN tolerance never does; the
+    others grow as usual (the distance pre-selection is off)."""
+    t = np.linspace(-100, 100, 201)
+    u = np.concatenate([np.column_stack([t, np.zeros_like(t)]), [[0.0, 50.0], [5.0, 0.0]]])
+    nc = np.tile([0.0, 1.0], (203, 1))
+    tol = np.full(203, 1.0)
+    tol[-2], tol[-1] = np.inf, np.nan
+    grown = G.grow_lines(u, nc, np.ones(203, bool), [(np.arange(60, 141), 5)], tol, 3.0,
+                         min_points=30, rounds=4)
+    assert len(grown) == 1
+    np.testing.assert_array_equal(grown[0][0], np.arange(202))
+
+
 def test_polarity_runs_and_span():
     rng = np.random.default_rng(3)
     t = np.linspace(0, 200, 201)
