@@ -95,18 +95,22 @@ def smallest_axis(cov):
     if b == 0.0:
         return (np.array([1.0, 0.0]), a) if a <= c else (np.array([0.0, 1.0]), c)
     lowest = 0.5 * (a + c) - np.hypot(0.5 * (a - c), b)
-    v = (np.array([b, lowest - a]) if abs(lowest - a) >= abs(lowest - c)
-         else np.array([lowest - c, b]))
-    v = v / np.hypot(v[0], v[1])
-    return (-v if v[np.argmax(np.abs(v))] > 0 else v), lowest
+    v0, v1 = (b, lowest - a) if abs(lowest - a) >= abs(lowest - c) else (lowest - c, b)
+    norm = np.hypot(v0, v1)
+    v0, v1 = v0 / norm, v1 / norm
+    if (v0 if abs(v0) >= abs(v1) else v1) > 0:        # scalars: no array until the end
+        v0, v1 = -v0, -v1
+    return np.array([v0, v1]), lowest
 
 
 def _select(u, nc, avail, n, rho, tol, cos_tol):
-    """Available points within ``tol`` (scalar or per point) of the line n . x = rho whose
-    normal agrees with n within the angle of cosine ``cos_tol``."""
+    """Indices of the available points within ``tol`` (scalar or per point) of the line
+    n . x = rho whose normal agrees with n within the angle of cosine ``cos_tol`` (the
+    distance first: the other tests run on the few points near the line)."""
     dist = np.abs(u[:, 0] * n[0] + u[:, 1] * n[1] - rho)
-    agree = np.abs(nc[:, 0] * n[0] + nc[:, 1] * n[1]) >= cos_tol
-    return avail & (dist <= tol) & agree
+    pre = np.nonzero(dist <= tol)[0]
+    agree = np.abs(nc[pre, 0] * n[0] + nc[pre, 1] * n[1]) >= cos_tol
+    return pre[avail[pre] & agree]
 
 
 def _runs(t, gap):
@@ -151,7 +155,7 @@ class AngleIndex:
 
 
 def extract_lines(u, nc, ok, peaks, n_theta, radius, n_rho, tol=2.0, angle_tol_deg=3.0,
-                  min_points=30, max_lines=200, gap=None, scale=None):
+                  min_points=30, max_lines=200, gap=None, scale=None, angles=None):
     """The points of each line, peak by peak, strongest first.
 
     For a peak (theta_j, rho_b): the unassigned points within ``tol`` pixels of the line whose
@@ -170,6 +174,7 @@ def extract_lines(u, nc, ok, peaks, n_theta, radius, n_rho, tol=2.0, angle_tol_d
     scale : (N,) float or None
         Local magnification of the correction at each point: the tolerance of a point is
         ``tol * scale`` corrected pixels (``tol`` distorted pixels).
+    angles : AngleIndex of ``nc`` or None (built here)
 
     Returns
     -------
@@ -180,7 +185,7 @@ def extract_lines(u, nc, ok, peaks, n_theta, radius, n_rho, tol=2.0, angle_tol_d
     tol = tol * (np.ones(u.shape[0]) if scale is None else np.asarray(scale, dtype=np.float64))
     # only points whose own normal is within the angle tolerance can join a line: sort them by
     # the angle of their normal (mod pi) so that each peak tests a contiguous window only
-    index = AngleIndex(nc)
+    index = AngleIndex(nc) if angles is None else angles
     order = index.order
     # column-major: each coordinate of a window is a contiguous run
     u_s, nc_s, tol_s = np.asfortranarray(u[order]), np.asfortranarray(nc[order]), tol[order]
@@ -196,8 +201,8 @@ def extract_lines(u, nc, ok, peaks, n_theta, radius, n_rho, tol=2.0, angle_tol_d
         for sl in slices:
             if sl.stop <= sl.start:
                 continue
-            keep = _select(u_s[sl], nc_s[sl], avail_s[sl], n, rho, tol_s[sl] + extra, cos_tol)
-            found.append(np.nonzero(keep)[0] + sl.start)
+            found.append(_select(u_s[sl], nc_s[sl], avail_s[sl], n, rho, tol_s[sl] + extra,
+                                 cos_tol) + sl.start)
         return np.concatenate(found) if found else np.zeros(0, dtype=np.int64)
 
     lines = []
@@ -281,13 +286,39 @@ def _parabola(s, v):
     they are well conditioned), the minimum-norm solution when they are singular."""
     s2 = s * s
     m1, m2, m3, m4 = s.sum(), s2.sum(), (s2 * s).sum(), (s2 * s2).sum()
-    gram = np.array([[s.size, m1, m2], [m1, m2, m3], [m2, m3, m4]])
-    rhs = np.array([v.sum(), v @ s, v @ s2])
-    return np.linalg.lstsq(gram, rhs, rcond=None)[0]
+    gram = [[float(s.size), float(m1), float(m2)], [float(m1), float(m2), float(m3)],
+            [float(m2), float(m3), float(m4)]]
+    rhs = [float(v.sum()), float(v @ s), float(v @ s2)]
+    out = _solve_spd3(gram, rhs)
+    return np.linalg.lstsq(np.array(gram), np.array(rhs), rcond=None)[0] if out is None else out
+
+
+def _solve_spd3(g, r, rel=1e-9):
+    """Solution of the symmetric positive definite 3 x 3 system g x = r by LDL^T in plain
+    floats (a numpy call costs more than the arithmetic), None when a pivot falls below
+    ``rel`` times its diagonal entry (singular or nearly)."""
+    d0 = g[0][0]
+    if not d0 > 0.0:
+        return None
+    l10, l20 = g[1][0] / d0, g[2][0] / d0
+    d1 = g[1][1] - l10 * g[1][0]
+    if not d1 > rel * g[1][1]:
+        return None
+    l21 = (g[2][1] - l20 * g[1][0]) / d1
+    d2 = g[2][2] - l20 * g[2][0] - l21 * l21 * d1
+    if not d2 > rel * g[2][2]:
+        return None
+    y0 = r[0]
+    y1 = r[1] - l10 * y0
+    y2 = r[2] - l20 * y0 - l21 * y1
+    x2 = y2 / d2
+    x1 = y1 / d1 - l21 * x2
+    x0 = y0 / d0 - l10 * x1 - l20 * x2
+    return np.array([x0, x1, x2])
 
 
 def grow_lines(u, nc, ok, lines, tol, angle_tol_deg=3.0, min_points=30, rounds=3,
-               reach=0.5):
+               reach=0.5, angles=None):
     """Lines gathered along their bend: each line's points, extended to every available point
     near the parabola fitted to them (across gaps), strongest line first.
 
@@ -305,6 +336,7 @@ def grow_lines(u, nc, ok, lines, tol, angle_tol_deg=3.0, min_points=30, rounds=3
     tol : float or (N,) tolerance across the parabola, corrected pixels
     angle_tol_deg : a point's normal must agree with the parabola's within this angle
     reach : each round the line may extend by ``reach`` times its span at either end
+    angles : AngleIndex of ``nc`` or None (built here)
 
     Returns
     -------
@@ -318,11 +350,11 @@ def grow_lines(u, nc, ok, lines, tol, angle_tol_deg=3.0, min_points=30, rounds=3
         owner[idx] = m
     owner[~np.asarray(ok, dtype=bool)] = -2
     sin_tol = np.sin(np.deg2rad(angle_tol_deg))
-    angles = AngleIndex(nc)
+    angles = AngleIndex(nc) if angles is None else angles
     # the points in the order of their normal's angle, one coordinate per array: the position
     # tests run on contiguous slices
     index = (angles, np.ascontiguousarray(u[angles.order, 0]),
-             np.ascontiguousarray(u[angles.order, 1]), tol[angles.order])
+             np.ascontiguousarray(u[angles.order, 1]), tol[angles.order], _largest(tol))
     out = []
     for m, (idx, votes) in enumerate(lines):
         idx = idx[owner[idx] == m]        # less the points an earlier line took
@@ -343,25 +375,39 @@ def grow_lines(u, nc, ok, lines, tol, angle_tol_deg=3.0, min_points=30, rounds=3
     return out
 
 
+def _largest(tol):
+    """The largest tolerance, inf when one is not finite (the pre-selection then keeps all)."""
+    top = float(np.max(tol, initial=0.0))
+    return top if np.isfinite(top) else np.inf
+
+
 def _grow_once(u, nc, owner, m, idx, sin_tol, angle_tol_deg, reach, index):
     """One growth step of line ``m`` (points ``idx``): the free or own points near the
     parabola through ``idx`` whose normal agrees with the parabola's (sorted indices).
-    ``index``: (AngleIndex of the normals, x, y and tolerance in its order)."""
-    angles, x_s, y_s, tol_s = index
+    ``index``: (AngleIndex of the normals, x, y and tolerance in its order, the largest
+    tolerance)."""
+    angles, x_s, y_s, tol_s, tol_max = index
     n, rho, tdir, t0, half, (a, b, c), (lo, hi) = _bent_fit(u[idx])
     span = hi - lo
     # the parabola's normal turns by at most atan(max |v'|) over the reach
     s_end = 1.0 + 2.0 * reach * span / max(2.0 * half, 1e-9)
     turn = np.arctan((abs(b) + 2.0 * abs(c) * s_end) / half)
     t_lo, t_hi = lo - reach * span, hi + reach * span
+    # |v - rho| <= max |parabola| + tol is necessary: the exact tests run on the points that
+    # pass it (a pixel to spare for rounding)
+    s_lo, s_hi = (t_lo - t0) / half, (t_hi - t0) / half
+    ends = [s_lo, s_hi] + ([-b / (2.0 * c)] if c != 0 and s_lo < -b / (2.0 * c) < s_hi else [])
+    bound = max(abs(a + e * (b + c * e)) for e in ends) + tol_max + 1.0
     near = []
     for sl in angles.window(n, np.deg2rad(angle_tol_deg) + turn):
         xs, ys = x_s[sl], y_s[sl]
-        t = xs * tdir[0] + ys * tdir[1]
+        w = xs * n[0] + ys * n[1] - rho
+        pre = np.nonzero(np.abs(w) <= bound)[0]
+        t = xs[pre] * tdir[0] + ys[pre] * tdir[1]
         sv = (t - t0) / half
-        across = np.abs(xs * n[0] + ys * n[1] - rho - (a + sv * (b + c * sv)))
-        hit = (t >= t_lo) & (t <= t_hi) & (across <= tol_s[sl])
-        near.append(np.nonzero(hit)[0] + sl.start)
+        across = np.abs(w[pre] - (a + sv * (b + c * sv)))
+        hit = (t >= t_lo) & (t <= t_hi) & (across <= tol_s[sl][pre])
+        near.append(pre[hit] + sl.start)
     cand = angles.order[np.concatenate(near)]
     cand = cand[(owner[cand] == m) | (owner[cand] == -1)]
     s = ((u[cand] @ tdir) - t0) / half
