@@ -2,8 +2,8 @@
 success (without replacing a file that appeared meanwhile, unless asked), so that a failed or
 interrupted write leaves no half-written file and two writers never silently replace each
 other. Temporary names carry the writer's process id: a later run removes those whose process
-is gone (:func:`sweep_stale`, or :func:`sweep_stale_folder` for a whole output folder), and :func:`remove_live_temps` removes this process's own (the
-CLI calls it on every signal)."""
+is gone (:func:`sweep_stale`, or :func:`sweep_stale_folder` for a whole output folder), and
+:func:`remove_live_temps` removes this process's own (the CLI calls it on every signal)."""
 import ctypes
 import errno
 import os

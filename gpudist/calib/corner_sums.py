@@ -9,8 +9,7 @@ from numpy.polynomial import chebyshev
 from scipy.special import erf
 
 from .._checks import choice
-from ..cl.engine import Engine, round_up, thread_engine
-from ..fit.moments import work_group_size
+from ..cl.engine import Engine, reduction_work_group, round_up, thread_engine
 from .corners import as_grey
 
 #: REALs per corner: parameters in, lanes out (kernels/corners.cl)
@@ -88,9 +87,9 @@ class CornerSums(Engine):
         wg = min((WG_CPU if cpu else WG_OTHER) if wg is None else wg,
                  self.device.max_work_group_size)
         # local memory of the "group" layout's reduction: NLANE REALs per work-item
-        # (work_group_size counts 8-byte lanes)
+        # (reduction_work_group counts 8-byte lanes)
         lanes = 0 if self.layout == "item" else NLANE if self.fp64 else NLANE // 2
-        self.wg = work_group_size(lanes, self.device.local_mem_size, wg)
+        self.wg = reduction_work_group(lanes, self.device.local_mem_size, wg)
 
     def defines(self):
         """The build options of kernels/corners.cl for this engine (it has no defaults)."""

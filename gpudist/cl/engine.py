@@ -134,6 +134,15 @@ def round_up(n, multiple):
     return (int(n) + multiple - 1) // multiple * multiple
 
 
+def reduction_work_group(lanes, local_mem_bytes, largest):
+    """The largest power of two <= ``largest`` whose local reduction buffer, ``lanes`` 8-byte
+    values per work-item, fits in ``local_mem_bytes``."""
+    wg = 1 << (max(int(largest), 1).bit_length() - 1)
+    while wg > 1 and lanes * wg * 8 > local_mem_bytes:
+        wg //= 2
+    return wg
+
+
 def thread_engine(cls, device=None):
     """The calling thread's engine of class ``cls`` (an Engine taking the device first) for
     ``device`` (as for :class:`Engine`; None: ``$GPUDIST_DEVICE`` or the default), created on

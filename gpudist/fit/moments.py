@@ -9,7 +9,7 @@ import pyopencl as cl
 import pyopencl.cltypes as cltypes
 
 from .._checks import as_finite_vector, choice
-from ..cl.engine import Engine, thread_engine
+from ..cl.engine import Engine, reduction_work_group, thread_engine
 from ..models.radial import RadialModel
 from .energy import ENERGY_KINDS, energy_from_cov, line_rms
 from .lineset import LineSet
@@ -23,10 +23,7 @@ def work_group_size(nlane, local_mem_bytes, max_work_group=WG):
     """The moments kernel's work-group size: the largest power of two <= WG (and <=
     ``max_work_group``) whose local reduction buffer, NLANE doubles per work-item, fits in
     ``local_mem_bytes`` (many coefficients need 100+ lanes; GPUs offer 32-64 KiB)."""
-    wg = WG
-    while wg > 1 and (wg > max_work_group or nlane * wg * 8 > local_mem_bytes):
-        wg //= 2
-    return wg
+    return reduction_work_group(nlane, local_mem_bytes, min(WG, max_work_group))
 
 
 def _covariances(n, sums, prods, nv):
