@@ -30,6 +30,7 @@ MIN_FIT_POINTS = 20
 #: the alternation stops when the model moves the frame's edge by less than this (pixels) or
 #: than the standard error of its corner shift
 CONVERGED_PX = 0.25
+SETTLE_STD = 1.0
 #: a line is dropped when its RMS straightness (source pixels) exceeds the median by more than
 #: OUTLIER_MADS robust standard deviations (1.4826 MAD) and OUTLIER_FLOOR_PX (on a photo,
 #: where the median is 0.4 to 0.8 px, twice the median below is the larger limit; on sharp
@@ -432,8 +433,22 @@ def _pick_run(runs, size):
                             "text": text + "; only one settled"}
     if max(on_a, on_b) >= AMBIGUOUS_RATIO * min(on_a, on_b):
         return best, {"ambiguous": False, "apart": 0.0, "text": text}
+    if _dominates(best, b if best is a else a):
+        return best, {"ambiguous": False, "apart": 0.0,
+                      "text": text + "; one gathers more edge points and straightens its own "
+                                     f"lines {AMBIGUOUS_RATIO:g} times better"}
     ambiguous = min(on_a, on_b) > AMBIGUOUS_BEND * own
     return best, {"ambiguous": ambiguous, "apart": apart, "text": text}
+
+
+def _dominates(run, other):
+    """Whether ``run``'s model is the better supported on its own ground too: its lines hold
+    more edge points than ``other``'s (the Hough's criterion, IPOL 2016/130: the right model
+    puts the most points on straight lines) and are AMBIGUOUS_RATIO times straighter under it
+    than ``other``'s under its own."""
+    points = [sum(d.n_points for d in r[3]) for r in (run, other)]
+    own = [measure.straightness(r[0].model, r[1]) for r in (run, other)]
+    return points[0] > points[1] and own[1] >= AMBIGUOUS_RATIO * own[0]
 
 
 def _alternate(det, edge_sets, model, search, fitter, params, center, first_search,
@@ -466,7 +481,7 @@ def _alternate(det, edge_sets, model, search, fitter, params, center, first_sear
             break
         moved = model_distance(model, fit.model, size)
         # settled: the model moves less than the lines know it (or CONVERGED_PX)
-        settled = moved < max(CONVERGED_PX, fit.corner_shift_std)
+        settled = moved < max(CONVERGED_PX, SETTLE_STD * fit.corner_shift_std)
         rounds.append({"lines": len(arrays), "dropped": dropped,
                        "points": sum(d.n_points for d in dets),
                        "rms": fit.rms_source if fit.rms_source is not None else np.nan,

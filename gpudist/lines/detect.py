@@ -18,6 +18,7 @@ from ..models.radial import RadialModel
 from . import geometry
 from .edges import HIGH_QUANTILE, EdgeDetector, EdgePoints
 from .hough import HoughEngine, StrengthSearch, check_strengths
+from .join import join_lines
 
 @dataclass
 class Detection:
@@ -89,15 +90,18 @@ class LineDetector:
         pixels (a real edge, not a chance alignment of scattered points); 0: no such test.
     min_span : float
         A line must extend over this fraction of the frame's diagonal; 0: any length.
+    join : bool
+        Join the pieces of one scene line across gaps (:func:`gpudist.lines.join.join_lines`).
     """
 
     def __init__(self, sigma=1.5, low=None, high=None, tol=2.0, angle_tol=3.0, min_points=None,
                  max_lines=100, n_theta=180, win=3, rho_step=1.0, strengths=None, top=20,
                  search_points=12000, quantile=HIGH_QUANTILE, device=None, grow=True,
-                 min_run=8, run_gap=2.0, min_span=0.0):
-        if not isinstance(grow, (bool, np.bool_)):
-            raise TypeError(f"grow: expected a bool, got {grow!r}")
-        self.grow = bool(grow)
+                 min_run=8, run_gap=2.0, min_span=0.0, join=True):
+        for name, value in (("grow", grow), ("join", join)):
+            if not isinstance(value, (bool, np.bool_)):
+                raise TypeError(f"{name}: expected a bool, got {value!r}")
+        self.grow, self.join = bool(grow), bool(join)
         if isinstance(min_run, bool) or not isinstance(min_run, (int, np.integer)) \
                 or min_run < 0:
             raise ValueError(f"min_run: expected an integer >= 0, got {min_run!r}")
@@ -196,6 +200,8 @@ class LineDetector:
                                         min_points=self.min_points_for(edges.size),
                                         angles=angles)
         lines = geometry.split_polarity(nc, lines, self.min_points_for(edges.size))
+        if self.join:
+            lines = join_lines(rel, nc, lines, tol * scale, self.angle_tol)
         if self.min_span:
             diag = float(np.hypot(*edges.size))
             lines = geometry.spanning(rel, lines, self.min_span * diag
