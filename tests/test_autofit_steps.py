@@ -4,7 +4,7 @@ lines dropped as not straight, the pick between two starts."""
 import numpy as np
 
 from gpudist import RadialModel
-from gpudist.autofit import RELAX, _outliers, _relaxed
+from gpudist.autofit import RELAX, _dominates, _outliers, _relaxed
 
 SIZE = (640, 480)
 
@@ -47,3 +47,31 @@ def test_a_line_five_times_rougher_than_the_others_is_dropped():
     lines = [_line(rng, (20, 20 + 20 * i), (600, 30 + 20 * i)) for i in range(20)]
     lines.append(_line(rng, (20, 450), (600, 460), noise=0.3))
     assert list(_outliers(None, lines)) == [20]
+
+
+class _Det:
+    def __init__(self, n_points):
+        self.n_points = n_points
+
+
+def _run(model, lines, n_points):
+    """A run of the alternation as _pick_run sees it: (fit, lines, scores, detections,
+    rounds), with only what _dominates reads."""
+    class Fit:
+        pass
+    fit = Fit()
+    fit.model = model
+    return fit, lines, None, [_Det(n_points)], [{"settled": True}]
+
+
+def test_a_run_with_more_points_and_straighter_own_lines_dominates():
+    """IPOL 2016/130's vote criterion: the better model puts more edge points on lines that
+    it makes straighter; more points alone, or straighter lines alone, do not decide."""
+    rng = np.random.default_rng(2)
+    smooth = [_line(rng, (20, 20 + 20 * i), (600, 30 + 20 * i), noise=0.3) for i in range(10)]
+    rough = [_line(rng, (20, 20 + 20 * i), (600, 30 + 20 * i), noise=0.6) for i in range(10)]
+    ident = RadialModel((320.0, 240.0), [1.0], image_size=SIZE)
+    assert _dominates(_run(ident, smooth, 1000), _run(ident, rough, 900))
+    assert not _dominates(_run(ident, smooth, 800), _run(ident, rough, 900))
+    assert not _dominates(_run(ident, rough, 1000), _run(ident, smooth, 900))
+    assert not _dominates(_run(ident, smooth, 1000), _run(ident, smooth, 900))

@@ -33,7 +33,8 @@ def _parabola_fit(p, nc, sin_tol):
 
 def join_lines(u, nc, lines, tol, angle_tol_deg=3.0):
     """Lines that are pieces of one scene line, joined: longest first, each line takes every
-    other line (nearest first) that continues it (:func:`_continues`), until none does.
+    other line (nearest first) that continues it (:func:`_candidates`, :func:`_one_curve`),
+    until none does.
 
     Under a model not yet right a straight scene line is a parabola in the corrected frame
     (:func:`gpudist.lines.geometry.grow_lines`); its pieces, broken by occlusions or by the
@@ -55,23 +56,21 @@ def join_lines(u, nc, lines, tol, angle_tol_deg=3.0):
     tol = np.broadcast_to(np.asarray(tol, dtype=np.float64), (u.shape[0],))
     sin_tol = np.sin(np.deg2rad(angle_tol_deg))
     pending = sorted(((np.asarray(i), v) for i, v in lines), key=lambda t: -t[0].size)
-    own = {}
+    # per pending line: mean point, summed normal, fitted normal, largest tolerance
+    summary = [_summary(u, nc, tol, i) for i, _ in pending]
     out = []
     while pending:
         idx, votes = pending.pop(0)
+        summary.pop(0)
         joined = True
-        while joined:
+        while joined and pending:
             joined = False
-            mean = u[idx].mean(axis=0)
-            # nearest candidates first
-            order = sorted(range(len(pending)),
-                           key=lambda k: float(np.hypot(*(u[pending[k][0]].mean(0) - mean))))
-            for k in order:
+            for k in _candidates(_summary(u, nc, tol, idx), summary):
                 other = pending[k][0]
-                if _continues(u, nc, idx, other, tol, sin_tol, own):
+                if _one_curve(u, nc, idx, other, tol, sin_tol):
                     idx = np.sort(np.concatenate([idx, other]))
-                    votes += pending[k][1]
-                    pending.pop(k)
+                    votes += pending.pop(k)[1]
+                    summary.pop(k)
                     joined = True
                     break
         out.append((idx, votes))
@@ -79,34 +78,38 @@ def join_lines(u, nc, lines, tol, angle_tol_deg=3.0):
     return out
 
 
-def _sum_sq(u, nc, idx, sin_tol, own):
-    """Sum of the squared residuals of line ``idx`` about its own parabola (cached in
-    ``own`` by the line's first index and size)."""
-    key = (int(idx[0]), idx.size, int(idx[-1]))
-    if key not in own:
-        own[key] = float(np.sum(_parabola_fit(u[idx], nc[idx], sin_tol)[0] ** 2))
-    return own[key]
+def _summary(u, nc, tol, idx):
+    """(mean point, summed normal, fitted unit normal, largest tolerance) of line ``idx``."""
+    return u[idx].mean(axis=0), nc[idx].sum(axis=0), fit_line(u[idx])[0], float(np.max(tol[idx]))
 
 
-def _continues(u, nc, a, b, tol, sin_tol, own):
-    """Whether line ``b`` (indices) continues line ``a`` (indices): the same polarity, chords
-    within JOIN_TURN_DEG, ``b``'s centre near ``a``'s line (as far as the turn allows over
-    the distance), and one parabola through both: JOIN_INLIERS of their points within
-    ``tol`` and with normals along it, at most JOIN_RMS_GROWTH times the pieces' own RMS."""
-    if nc[a].sum(axis=0) @ nc[b].sum(axis=0) <= 0:
-        return False
-    n, rho, _ = fit_line(u[a])
-    nb, _, _ = fit_line(u[b])
-    if abs(n @ nb) < np.cos(np.deg2rad(JOIN_TURN_DEG)):
-        return False
-    gap = u[b].mean(axis=0) - u[a].mean(axis=0)
-    along = abs(gap @ np.array([-n[1], n[0]]))
-    if abs(n @ u[b].mean(axis=0) - rho) > 4.0 * float(np.max(tol[b])) + np.tan(
-            np.deg2rad(JOIN_TURN_DEG)) * along:
-        return False
+def _candidates(line, others):
+    """Indices of the ``others`` (summaries, :func:`_summary`) that may continue ``line``,
+    nearest first: the same polarity, chords within JOIN_TURN_DEG, and the centre near the
+    line (as far as the turn allows over the distance along it)."""
+    if not others:
+        return []
+    mean, nsum, n, _ = line
+    means = np.array([o[0] for o in others])
+    nsums = np.array([o[1] for o in others])
+    normals = np.array([o[2] for o in others])
+    tols = np.array([o[3] for o in others])
+    d = means - mean
+    along = np.abs(d @ np.array([-n[1], n[0]]))
+    turn = np.tan(np.deg2rad(JOIN_TURN_DEG))
+    ok = ((nsums @ nsum > 0) & (np.abs(normals @ n) >= np.cos(np.deg2rad(JOIN_TURN_DEG)))
+          & (np.abs(d @ n) <= 4.0 * tols + turn * along))
+    near = np.nonzero(ok)[0]
+    return near[np.argsort(np.hypot(d[near, 0], d[near, 1]), kind="stable")].tolist()
+
+
+def _one_curve(u, nc, a, b, tol, sin_tol):
+    """Whether lines ``a`` and ``b`` (indices) lie on one parabola: JOIN_INLIERS of their
+    points within ``tol`` of it and with normals along it, its RMS at most JOIN_RMS_GROWTH
+    times the pieces' own about their own parabolas."""
     both = np.concatenate([a, b])
     across, along_ok = _parabola_fit(u[both], nc[both], sin_tol)
     if np.mean((np.abs(across) <= tol[both]) & along_ok) < JOIN_INLIERS:
         return False
-    pooled = (_sum_sq(u, nc, a, sin_tol, own) + _sum_sq(u, nc, b, sin_tol, own)) / both.size
-    return float(np.mean(across ** 2)) <= JOIN_RMS_GROWTH ** 2 * pooled
+    own = sum(float(np.sum(_parabola_fit(u[i], nc[i], sin_tol)[0] ** 2)) for i in (a, b))
+    return float(np.mean(across ** 2)) <= JOIN_RMS_GROWTH ** 2 * own / both.size
