@@ -30,6 +30,9 @@ MIN_FIT_POINTS = 20
 #: the alternation stops when the model moves the frame's edge by less than this (pixels) or
 #: than the standard error of its corner shift
 CONVERGED_PX = 0.25
+#: ... (this many standard errors; 0, CONVERGED_PX alone, measured with join_lines: no run
+#: settles within 8 rounds, IPOL's points 1.50 -> 1.51 px building, 2.80 -> 2.77 rubiks,
+#: 6.78 -> 6.73 chicago (still undetermined), at 8 rounds' cost)
 SETTLE_STD = 1.0
 #: a line is dropped when its RMS straightness (source pixels) exceeds the median by more than
 #: OUTLIER_MADS robust standard deviations (1.4826 MAD) and OUTLIER_FLOOR_PX (on a photo,
@@ -435,20 +438,21 @@ def _pick_run(runs, size):
         return best, {"ambiguous": False, "apart": 0.0, "text": text}
     if _dominates(best, b if best is a else a):
         return best, {"ambiguous": False, "apart": 0.0,
-                      "text": text + "; one gathers more edge points and straightens its own "
-                                     f"lines {AMBIGUOUS_RATIO:g} times better"}
+                      "text": text + "; the one that straightens the other's lines better "
+                                     f"makes its own {AMBIGUOUS_RATIO:g} times straighter"}
     ambiguous = min(on_a, on_b) > AMBIGUOUS_BEND * own
     return best, {"ambiguous": ambiguous, "apart": apart, "text": text}
 
 
 def _dominates(run, other):
-    """Whether ``run``'s model is the better supported on its own ground too: its lines hold
-    more edge points than ``other``'s (the Hough's criterion, IPOL 2016/130: the right model
-    puts the most points on straight lines) and are AMBIGUOUS_RATIO times straighter under it
-    than ``other``'s under its own."""
-    points = [sum(d.n_points for d in r[3]) for r in (run, other)]
+    """Whether ``run``'s model is the better one on its own ground too: its own lines are
+    AMBIGUOUS_RATIO times straighter under it than ``other``'s under theirs (lines gathered
+    under a wrong model hold pieces of several scene lines, or bent ones: they are rougher).
+    Its edge points on lines are not asked: with the pieces of a line joined, a wrong model
+    can gather as many (building_1_1 of IPOL 2014/106: 9,894 against 9,702, own lines 0.76
+    against 0.55 px, the other run the right one)."""
     own = [measure.straightness(r[0].model, r[1]) for r in (run, other)]
-    return points[0] > points[1] and own[1] >= AMBIGUOUS_RATIO * own[0]
+    return own[1] >= AMBIGUOUS_RATIO * own[0]
 
 
 def _alternate(det, edge_sets, model, search, fitter, params, center, first_search,

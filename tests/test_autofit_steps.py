@@ -64,14 +64,14 @@ def _run(model, lines, n_points):
     return fit, lines, None, [_Det(n_points)], [{"settled": True}]
 
 
-def test_a_run_with_more_points_and_straighter_own_lines_dominates():
-    """IPOL 2016/130's vote criterion: the better model puts more edge points on lines that
-    it makes straighter; more points alone, or straighter lines alone, do not decide."""
+def test_a_run_whose_own_lines_are_straighter_dominates():
+    """Lines gathered under a wrong model are rougher: a run whose own lines are
+    AMBIGUOUS_RATIO times straighter under its model dominates, whatever its point count;
+    lines alike, neither does."""
     rng = np.random.default_rng(2)
     smooth = [_line(rng, (20, 20 + 20 * i), (600, 30 + 20 * i), noise=0.3) for i in range(10)]
     rough = [_line(rng, (20, 20 + 20 * i), (600, 30 + 20 * i), noise=0.6) for i in range(10)]
     ident = RadialModel((320.0, 240.0), [1.0], image_size=SIZE)
-    assert _dominates(_run(ident, smooth, 1000), _run(ident, rough, 900))
-    assert not _dominates(_run(ident, smooth, 800), _run(ident, rough, 900))
+    assert _dominates(_run(ident, smooth, 800), _run(ident, rough, 900))
     assert not _dominates(_run(ident, rough, 1000), _run(ident, smooth, 900))
     assert not _dominates(_run(ident, smooth, 1000), _run(ident, smooth, 900))

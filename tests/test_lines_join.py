@@ -1,6 +1,7 @@
 """join_lines: pieces of one bent scene line are joined across gaps; pieces of two parallel
 lines a few pixels apart, or of opposite polarity, are not."""
 import numpy as np
+import pytest
 
 from gpudist.lines.join import join_lines
 
@@ -60,3 +61,9 @@ def test_crossing_lines_are_not_joined():
     b = (a[0] @ r.T + [250.0, 0.0], a[1] @ r.T)
     u, nc, lines = _pieces(a, b)
     assert len(join_lines(u, nc, lines, 1.5)) == 2
+
+
+def test_detector_join_must_be_a_bool():
+    from gpudist.lines import LineDetector
+    with pytest.raises(TypeError, match="join: expected a bool"):
+        LineDetector(join="yes")
