@@ -30,6 +30,10 @@ MIN_FIT_POINTS = 20
 #: the alternation stops when the model moves the frame's edge by less than this (pixels) or
 #: than the standard error of its corner shift
 CONVERGED_PX = 0.25
+#: ... (this many standard errors; 0, CONVERGED_PX alone, measured with join_lines: no run
+#: settles within 8 rounds, IPOL's points 1.50 -> 1.51 px building, 2.80 -> 2.77 rubiks,
+#: 6.78 -> 6.73 chicago (still undetermined), at 8 rounds' cost)
+SETTLE_STD = 1.0
 #: a line is dropped when its RMS straightness (source pixels) exceeds the median by more than
 #: OUTLIER_MADS robust standard deviations (1.4826 MAD) and OUTLIER_FLOOR_PX (on a photo,
 #: where the median is 0.4 to 0.8 px, twice the median below is the larger limit; on sharp
@@ -432,8 +436,23 @@ def _pick_run(runs, size):
                             "text": text + "; only one settled"}
     if max(on_a, on_b) >= AMBIGUOUS_RATIO * min(on_a, on_b):
         return best, {"ambiguous": False, "apart": 0.0, "text": text}
+    if _dominates(best, b if best is a else a):
+        return best, {"ambiguous": False, "apart": 0.0,
+                      "text": text + "; the one that straightens the other's lines better "
+                                     f"makes its own {AMBIGUOUS_RATIO:g} times straighter"}
     ambiguous = min(on_a, on_b) > AMBIGUOUS_BEND * own
     return best, {"ambiguous": ambiguous, "apart": apart, "text": text}
+
+
+def _dominates(run, other):
+    """Whether ``run``'s model is the better one on its own ground too: its own lines are
+    AMBIGUOUS_RATIO times straighter under it than ``other``'s under theirs (lines gathered
+    under a wrong model hold pieces of several scene lines, or bent ones: they are rougher).
+    Its edge points on lines are not asked: with the pieces of a line joined, a wrong model
+    can gather as many (building_1_1 of IPOL 2014/106: 9,894 against 9,702, own lines 0.76
+    against 0.55 px, the other run the right one)."""
+    own = [measure.straightness(r[0].model, r[1]) for r in (run, other)]
+    return own[1] >= AMBIGUOUS_RATIO * own[0]
 
 
 def _alternate(det, edge_sets, model, search, fitter, params, center, first_search,
@@ -466,7 +485,7 @@ def _alternate(det, edge_sets, model, search, fitter, params, center, first_sear
             break
         moved = model_distance(model, fit.model, size)
         # settled: the model moves less than the lines know it (or CONVERGED_PX)
-        settled = moved < max(CONVERGED_PX, fit.corner_shift_std)
+        settled = moved < max(CONVERGED_PX, SETTLE_STD * fit.corner_shift_std)
         rounds.append({"lines": len(arrays), "dropped": dropped,
                        "points": sum(d.n_points for d in dets),
                        "rms": fit.rms_source if fit.rms_source is not None else np.nan,
