@@ -48,17 +48,32 @@ def line_distances(model, lines, source=True):
     -------
     list of (N_i,) float64 arrays, pixels.
     """
-    unit = None if model is None else unit_model(model)
-    out = []
-    for pts in lines:
-        p = np.asarray(pts, dtype=np.float64)
-        u = p if unit is None else unit.undistort_points(p)
-        q = u - u.mean(axis=0)
-        evals, evecs = np.linalg.eigh(q.T @ q)
-        d = q @ evecs[:, 0]
-        if source and unit is not None:
-            d = d / magnification(unit, p)
-        out.append(d)
+    arrays = [np.asarray(pts, dtype=np.float64).reshape(-1, 2) for pts in lines]
+    sizes = np.array([a.shape[0] for a in arrays], dtype=np.int64)
+    out = [np.zeros(0) for _ in arrays]
+    full = np.nonzero(sizes > 0)[0]
+    if full.size == 0:
+        return out
+    # every line at once: one correction of all the points, per-line sums by reduceat
+    p = np.concatenate([arrays[i] for i in full])
+    n = sizes[full]
+    starts = np.concatenate([[0], np.cumsum(n)[:-1]])
+    if model is None:
+        u, f = p, None
+    else:
+        unit = unit_model(model)
+        f = magnification(unit, p)
+        u = unit.center + f[:, None] * (p - unit.center)
+    q = u - np.repeat(np.add.reduceat(u, starts, axis=0) / n[:, None], n, axis=0)
+    sxx, sxy, syy = (np.add.reduceat(a, starts) for a in (q[:, 0] * q[:, 0],
+                                                          q[:, 0] * q[:, 1], q[:, 1] * q[:, 1]))
+    # the normal of each line's total-least-squares fit: the scatter's smaller axis
+    normal = np.linalg.eigh(np.stack([sxx, sxy, sxy, syy], axis=1).reshape(-1, 2, 2))[1][:, :, 0]
+    d = np.einsum("ij,ij->i", q, np.repeat(normal, n, axis=0))
+    if source and f is not None:
+        d = d / f
+    for i, part in zip(full, np.split(d, np.cumsum(n)[:-1])):
+        out[i] = part
     return out
 
 

@@ -74,6 +74,18 @@ class _Projected:
         self.w = np.asarray(w, dtype=np.float64)
         self.sw = np.sqrt(self.w)
         self.wsum = np.maximum(np.add.reduceat(self.w, self.starts), 1e-300)
+        # the last parameters' state and derivatives (scipy asks for the residuals and the
+        # Jacobian at the same p; the diagnostics ask again at the solution)
+        self._memo = {}
+
+    def _memoised(self, name, p, compute):
+        """``compute(p)`` for the last p asked under ``name`` (weights unchanged)."""
+        key = np.asarray(p, dtype=np.float64).tobytes()
+        hit = self._memo.get(name)
+        if hit is None or hit[0] != key:
+            hit = (key, compute(np.array(p, dtype=np.float64)))
+            self._memo[name] = hit
+        return hit[1]
 
     def _wmean(self, a):
         """Per-line weighted mean of a (N, ...) -> (L, ...)."""
@@ -109,6 +121,9 @@ class _Projected:
         return d, r, rp, lr, u
 
     def _state(self, p):
+        return self._memoised("state", p, self._compute_state)
+
+    def _compute_state(self, p):
         k, delta = self.split(p)
         d, r, rp, lr, u = self.corrected(k, delta)
         v = u - self._per_point(self._wmean(u))
@@ -184,7 +199,10 @@ class _Projected:
 
     def evaluate(self, p):
         """Distances and their Jacobians from one pass: (scaled distances (N,), distances
-        (N,), jacobian(p), jacobian(p, scaled=False))."""
+        (N,), jacobian(p), jacobian(p, scaled=False)); fresh arrays (the caller may write)."""
+        return tuple(a.copy() for a in self._memoised("evaluate", p, self._evaluate))
+
+    def _evaluate(self, p):
         nv, m, jd, dm = self._derivatives(p)
         # d(dist / m) = jd / m - dist dm / m^2
         return (nv / m, nv, self.sw[:, None] * (jd / m[:, None] - (nv / m ** 2)[:, None] * dm),
