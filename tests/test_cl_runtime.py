@@ -58,6 +58,34 @@ def test_program_cache_returns_same_program():
     assert a is b and a is not c
 
 
+def test_programs_are_kept_on_disk_across_processes(tmp_path, monkeypatch):
+    from gpudist.cl import program
+    _, ctx = default_context()
+    monkeypatch.setenv("GPUDIST_KERNEL_CACHE", str(tmp_path))
+    monkeypatch.setattr(program, "_cache", {})          # as in a new process
+    first = build_program(ctx, "remap.cl", {"CHANNELS": 2})
+    stored = sorted(p.name for p in tmp_path.rglob("*") if p.is_file())
+    assert stored, "nothing written to the kernel cache folder"
+    monkeypatch.setattr(program, "_cache", {})
+    again = build_program(ctx, "remap.cl", {"CHANNELS": 2})
+    assert again is not first and isinstance(again.pack_map, cl.Kernel)
+    assert sorted(p.name for p in tmp_path.rglob("*") if p.is_file()) == stored
+
+
+def test_kernel_cache_off_builds_from_source(monkeypatch):
+    from gpudist.cl import program
+
+    def refuse(*args, **kwargs):
+        raise AssertionError("the binary cache was asked with GPUDIST_KERNEL_CACHE=off")
+
+    _, ctx = default_context()
+    monkeypatch.setenv("GPUDIST_KERNEL_CACHE", "off")
+    monkeypatch.setattr(program, "create_built_program_from_source_cached", refuse)
+    monkeypatch.setattr(program, "_cache", {})
+    assert program.binary_cache_dir() is False
+    assert isinstance(build_program(ctx, "remap.cl", {"CHANNELS": 2}).pack_map, cl.Kernel)
+
+
 def test_build_failure_carries_log():
     _, ctx = default_context()
     with pytest.raises(KernelBuildError) as info:

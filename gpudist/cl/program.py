@@ -7,11 +7,13 @@ are kernel arguments, so a new frame size never triggers a rebuild.
 """
 import functools
 import hashlib
+import os
 import re
 import threading
 from pathlib import Path
 
 import pyopencl as cl
+from pyopencl.cache import create_built_program_from_source_cached
 
 from ..errors import KernelBuildError
 
@@ -86,6 +88,11 @@ def build_program(context, name, defines=None, extra_options=()):
         program = _cache.get(key)
     if program is not None:
         return program
+    program = _from_binary_cache(context, source, options)
+    if program is not None:
+        with _cache_lock:
+            _cache[key] = program
+        return program
     try:
         program = cl.Program(context, source).build(options=options)
     except cl.RuntimeError as exc:  # build failure: pyopencl puts the log in the message
@@ -95,3 +102,32 @@ def build_program(context, name, defines=None, extra_options=()):
     with _cache_lock:
         _cache[key] = program
     return program
+
+
+def binary_cache_dir():
+    """Where built programs are kept across processes: ``$GPUDIST_KERNEL_CACHE`` (a folder;
+    ``off`` or ``0``: nowhere), else pyopencl's own cache folder (None); False with
+    ``$PYOPENCL_NO_CACHE`` set true."""
+    value = os.environ.get("GPUDIST_KERNEL_CACHE", "").strip()
+    if value.lower() in ("off", "0", "false", "no"):
+        return False
+    if value:
+        return value
+    if os.environ.get("PYOPENCL_NO_CACHE", "").strip().lower() in ("1", "true", "yes", "on"):
+        return False
+    return None
+
+
+def _from_binary_cache(context, source, options):
+    """The program built through pyopencl's binary cache (a process's first build of a
+    kernel file: several times faster than PoCL's own cached source build); None when
+    caching is off or the build fails (the caller's source build then reports it)."""
+    cache_dir = binary_cache_dir()
+    if cache_dir is False:
+        return None
+    try:
+        prg, _ = create_built_program_from_source_cached(
+            context, source, " ".join(options).encode(), None, cache_dir=cache_dir)
+    except cl.Error:
+        return None
+    return cl.Program(prg)
