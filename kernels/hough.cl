@@ -76,25 +76,20 @@ __kernel void hough_vote(__global const float4 *pts, const int n, const float2 c
  * rho mirrored (b -> n_rho - 1 - b); cells within two bins of the rho border are never maxima.
  * Arguments: acc, n_k, n_theta, n_rho as hough_vote; min_votes; capacity;
  *   peaks (capacity uint4): (q, j, b, V); count (one uint, zeroed by the host; may exceed
- *   capacity, the host then retries with more room).
- * Work-item (b, j, q). */
+ *   capacity, the host then retries with more room); strip: cells per work-item.
+ * Work-item (s, j, q): the cells b = 2 + s strip ... 2 + (s + 1) strip - 1 of row (q, j), their
+ * smoothed values by a running sum (one read per cell; the neighbours are read only for a cell
+ * of min_votes or more). */
 inline uint smoothed(__global const uint *slice, const int cell)
 {
     return slice[cell - 1] + slice[cell] + slice[cell + 1];
 }
 
-__kernel void hough_peaks(__global const uint *acc, const int n_k, const int n_theta,
-                          const int n_rho, const uint min_votes, const uint capacity,
-                          __global uint4 *peaks, volatile __global uint *count)
+/* Whether cell (j, b) of value v loses to one of its eight neighbours (see above). */
+inline int beaten_at(__global const uint *slice, const int n_theta, const int n_rho,
+                     const int j, const int b, const uint v)
 {
-    const int b = get_global_id(0), j = get_global_id(1), q = get_global_id(2);
-    if (b < 2 || b >= n_rho - 2 || j >= n_theta || q >= n_k)
-        return;
-    __global const uint *slice = acc + (size_t)q * n_theta * n_rho;
     const int me = j * n_rho + b;
-    const uint v = smoothed(slice, me);
-    if (v < min_votes)
-        return;
     int beaten = 0;
     for (int dj = -1; dj <= 1; ++dj) {
         const int jr = j + dj;
@@ -107,9 +102,28 @@ __kernel void hough_peaks(__global const uint *acc, const int n_k, const int n_t
             beaten |= (other != me) & ((vo > v) | ((vo == v) & (other < me)));
         }
     }
-    if (beaten)
+    return beaten;
+}
+
+__kernel void hough_peaks(__global const uint *acc, const int n_k, const int n_theta,
+                          const int n_rho, const uint min_votes, const uint capacity,
+                          __global uint4 *peaks, volatile __global uint *count,
+                          const int strip)
+{
+    const int s = get_global_id(0), j = get_global_id(1), q = get_global_id(2);
+    const int b0 = 2 + s * strip;
+    const int b1 = min(b0 + strip, n_rho - 2);
+    if (b0 >= b1 || j >= n_theta || q >= n_k)
         return;
-    const uint slot = atomic_inc(count);
-    if (slot < capacity)
-        peaks[slot] = (uint4)((uint)q, (uint)j, (uint)b, v);
+    __global const uint *slice = acc + (size_t)q * n_theta * n_rho;
+    __global const uint *row = slice + (size_t)j * n_rho;
+    uint v = row[b0 - 2] + row[b0 - 1] + row[b0];     /* advanced to b0 below */
+    for (int b = b0; b < b1; ++b) {
+        v += row[b + 1] - row[b - 2];                  /* acc[b - 1] + acc[b] + acc[b + 1] */
+        if (v < min_votes || beaten_at(slice, n_theta, n_rho, j, b, v))
+            continue;
+        const uint slot = atomic_inc(count);
+        if (slot < capacity)
+            peaks[slot] = (uint4)((uint)q, (uint)j, (uint)b, v);
+    }
 }

@@ -62,6 +62,27 @@ def test_peaks_on_a_crafted_accumulator(hough):
     assert (0, 179, 33) in strong and (0, 0, 30) not in strong
 
 
+def test_peaks_across_strip_borders(hough):
+    """hough_peaks scans PEAK_STRIP cells per work-item: maxima and plateaus on the borders of
+    the strips, and a last strip cut short (n_rho - 4 not a multiple), match the reference."""
+    from gpudist.lines.hough import PEAK_STRIP
+    rng = np.random.default_rng(5)
+    n_rho = 2 * PEAK_STRIP + 23
+    acc = rng.integers(0, 12, (3, 180, n_rho)).astype(np.uint32)
+    edge = 2 + PEAK_STRIP                         # the first cell of the second strip
+    acc[1, 7, edge - 2:edge + 2] = 60             # a plateau over the border
+    acc[2, 90, edge - 1:edge + 2] = 70            # a maximum on it
+    hough.load(np.zeros((1, 2)), np.ones((1, 2)) / np.sqrt(2))
+    hough.vote((0.0, 0.0), [0.0, 0.0, 0.0], [10.0, 10.0, 10.0], n_rho)
+    import pyopencl as cl
+    cl.enqueue_copy(hough.queue, hough._acc, acc)
+    peaks = hough.peaks(20)
+    np.testing.assert_array_equal(peaks, ref.hough_peaks(acc, 20))
+    strong = {tuple(p) for p in peaks[:, :3]}
+    assert (2, 90, edge) in strong and (1, 7, edge - 1) in strong
+    assert len(peaks) > 50
+
+
 def test_search_finds_the_strength(hough, division_scene):
     edges, c, s_true = division_scene
     hough.load(edges.points, edges.normals)

@@ -18,6 +18,8 @@ from .geometry import strength_scores
 STRENGTH_RANGE = (-0.8, 0.4)
 #: strengths voted at once (bounds the accumulator memory)
 CHUNK = 8
+#: accumulator cells along rho per work-item of hough_peaks (a running sum along them)
+PEAK_STRIP = 32
 #: smallest 1 + s searched: L(r) = 1 + k r^2 stays above it over the frame (no pole)
 MIN_FACTOR = 0.05
 
@@ -186,9 +188,11 @@ class HoughEngine(Engine):
             if self._peak_bufs is None or self._peak_bufs[0] < cap:
                 self._peak_bufs = (cap, self.empty(16 * cap))
             cl.enqueue_fill_buffer(self.queue, self._count_buf, np.uint32(0), 0, 4)
-            self.run(kern, (round_up(nr, 64), nt, q), (64, 1, 1), self._acc, np.int32(q),
+            strips = -(-max(nr - 4, 1) // PEAK_STRIP)
+            self.run(kern, (round_up(strips, 16), nt, q), (16, 1, 1), self._acc, np.int32(q),
                      np.int32(nt), np.int32(nr), np.uint32(max(1, int(min_votes))),
-                     np.uint32(cap), self._peak_bufs[1], self._count_buf, label="hough_peaks")
+                     np.uint32(cap), self._peak_bufs[1], self._count_buf, np.int32(PEAK_STRIP),
+                     label="hough_peaks")
             cl.enqueue_copy(self.queue, count, self._count_buf)
             m = int(count[0])
             if m <= cap:
