@@ -39,6 +39,36 @@ def test_suppress_peaks():
     assert G.suppress_peaks(peaks, 180, 64, limit=2).shape == (2, 3)
 
 
+
+def _suppressed_by_distance(peaks, n_theta, n_rho, dj, db, limit):
+    """suppress_peaks by its definition: each peak, strongest first, kept unless within (dj,
+    db) bins of a kept one (theta wrapping with rho mirrored)."""
+    order = sorted(range(len(peaks)), key=lambda m: (-peaks[m][2], peaks[m][0], peaks[m][1]))
+    kept = []
+    for m in order:
+        j, b, _ = peaks[m]
+        if any((abs(j - k[0]) <= dj and abs(b - k[1]) <= db)
+               or (n_theta - abs(j - k[0]) <= dj and abs(n_rho - 1 - b - k[1]) <= db)
+               for k in kept):
+            continue
+        kept.append(peaks[m])
+        if len(kept) >= limit:
+            break
+    return np.array(kept, dtype=np.int64).reshape(-1, 3)
+
+
+@pytest.mark.parametrize("n_theta, n_rho, radius_bins", [(180, 300, (3, 3)), (12, 40, (2, 4)),
+                                                         (180, 64, (0, 1))])
+def test_suppress_peaks_by_definition(n_theta, n_rho, radius_bins):
+    rng = np.random.default_rng(n_theta + n_rho)
+    cells = rng.choice(n_theta * n_rho, size=min(600, n_theta * n_rho // 2), replace=False)
+    peaks = np.column_stack([cells // n_rho, cells % n_rho, rng.integers(10, 40, cells.size)])
+    for limit in (None, 25):
+        got = G.suppress_peaks(peaks, n_theta, n_rho, radius_bins, limit)
+        want = _suppressed_by_distance(peaks.tolist(), n_theta, n_rho, *radius_bins,
+                                       limit or len(peaks))
+        np.testing.assert_array_equal(got, want)
+
 def test_fit_line():
     t = np.linspace(0, 100, 50)
     p = np.column_stack([t, 0.5 * t + 3])

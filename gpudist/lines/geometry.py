@@ -34,21 +34,47 @@ def suppress_peaks(peaks, n_theta, n_rho, radius_bins=(3, 3), limit=None):
     peaks = peaks[order]
     dj, db = radius_bins
     limit = peaks.shape[0] if limit is None else int(limit)
-    alive = np.ones(peaks.shape[0], dtype=bool)
+    # the cells near a kept peak, marked as it is kept: a later peak is dropped when its cell
+    # is marked (one look-up, instead of a distance test against every peak)
+    blocked = np.zeros((n_theta, n_rho), dtype=bool)
     kept = []
-    j_all, b_all = peaks[:, 0], peaks[:, 1]
-    for m in range(peaks.shape[0]):
-        if not alive[m]:
+    for m, (j, b) in enumerate(peaks[:, :2].tolist()):
+        if 0 <= j < n_theta and 0 <= b < n_rho and blocked[j, b]:
+            continue
+        if not (0 <= j < n_theta and 0 <= b < n_rho) and _near_kept(peaks, kept, m, n_theta,
+                                                                   n_rho, dj, db):
             continue
         kept.append(m)
         if len(kept) >= limit:
             break
-        j, b = j_all[m], b_all[m]
-        dd = np.abs(j_all - j)
-        near = ((dd <= dj) & (np.abs(b_all - b) <= db)) | (
-            (n_theta - dd <= dj) & (np.abs((n_rho - 1 - b_all) - b) <= db))
-        alive &= ~near
+        _block(blocked, j, b, dj, db)
     return peaks[kept]
+
+
+def _block(blocked, j, b, dj, db):
+    """Mark the cells within (dj, db) bins of cell (j, b), and those across the theta wrap
+    (theta bins within dj of j modulo n_theta there, rho mirrored: n_rho - 1 - b)."""
+    n_theta, n_rho = blocked.shape
+    blocked[max(j - dj, 0):j + dj + 1, max(b - db, 0):b + db + 1] = True
+    mb = n_rho - 1 - b
+    cols = slice(max(mb - db, 0), max(mb + db + 1, 0))
+    if j + n_theta - dj <= n_theta - 1:               # |j' - j| >= n_theta - dj
+        blocked[max(j + n_theta - dj, 0):, cols] = True
+    if j - n_theta + dj >= 0:
+        blocked[:j - n_theta + dj + 1, cols] = True
+
+
+def _near_kept(peaks, kept, m, n_theta, n_rho, dj, db):
+    """Whether peak m (a cell outside the accumulator) lies near a kept peak (the distance
+    tests of :func:`suppress_peaks`)."""
+    if not kept:
+        return False
+    j, b = peaks[m, 0], peaks[m, 1]
+    jk, bk = peaks[kept, 0], peaks[kept, 1]
+    dd = np.abs(jk - j)
+    near = ((dd <= dj) & (np.abs(bk - b) <= db)) | (
+        (n_theta - dd <= dj) & (np.abs((n_rho - 1 - bk) - b) <= db))
+    return bool(near.any())
 
 
 def strength_scores(peaks, n_k, n_theta, n_rho, top=20):
