@@ -434,13 +434,16 @@ def _grow_once(u, nc, owner, m, idx, sin_tol, angle_tol_deg, reach, index):
         across = np.abs(w[pre] - (a + sv * (b + c * sv)))
         hit = (t >= t_lo) & (t <= t_hi) & (across <= tol_s[sl][pre])
         near.append(pre[hit] + sl.start)
-    cand = angles.order[np.concatenate(near)]
-    cand = cand[(owner[cand] == m) | (owner[cand] == -1)]
+    cand = angles.order[np.concatenate(near) if len(near) != 1 else near[0]]
+    held = owner[cand]
+    cand = cand[(held == m) | (held == -1)]
     s = ((u[cand] @ tdir) - t0) / half
     # the parabola's normal at s: (-(b + 2 c s) / half, 1) in the (t, v) frame
     slope = (b + 2.0 * c * s) / half
-    pn = (n[None, :] - slope[:, None] * tdir[None, :]) / np.sqrt(1.0 + slope ** 2)[:, None]
-    sin_d = np.abs(nc[cand, 0] * pn[:, 1] - nc[cand, 1] * pn[:, 0])
+    root = np.sqrt(1.0 + slope ** 2)
+    pn0, pn1 = (n[0] - slope * tdir[0]) / root, (n[1] - slope * tdir[1]) / root
+    nc_c = nc[cand]
+    sin_d = np.abs(nc_c[:, 0] * pn1 - nc_c[:, 1] * pn0)
     return np.sort(cand[sin_d <= sin_tol])
 
 
