@@ -216,3 +216,12 @@ def test_smallest_axis_is_eighs_first_eigenpair():
         n, lowest = G.smallest_axis(cov)
         assert np.max(np.abs(n - v[:, 0])) < 1e-12
         assert lowest == pytest.approx(w[0], rel=1e-12, abs=1e-12 * w[1])
+
+
+def test_longest_run_counts_the_longest_of_the_runs():
+    rng = np.random.default_rng(11)
+    for _ in range(300):
+        t = np.round(rng.uniform(0, 40, int(rng.integers(1, 60))), 1)
+        gap = float(rng.choice([0.5, 2.0, 5.0]))
+        assert G._longest_run(t, gap) == max(r.size for r in G._runs(t, gap))
+    assert G._longest_run(np.array([0.0, 1.0, 2.0, 9.0, 10.0]), 2.0) == 3

@@ -150,6 +150,15 @@ def _runs(t, gap):
     return [order[s:e] for s, e in zip(starts, ends)]
 
 
+def _longest_run(t, gap):
+    """The number of points in the longest run of :func:`_runs` (no index arrays made)."""
+    breaks = np.nonzero(np.diff(np.sort(t)) > gap)[0]
+    if breaks.size == 0:
+        return t.size
+    return int(max(breaks[0] + 1, t.size - 1 - breaks[-1], np.max(np.diff(breaks),
+                                                                     initial=0)))
+
+
 class AngleIndex:
     """Points sorted by the angle of their normal (mod pi), for the points whose normal lies
     within an angle of a given one (a contiguous window, or two across 0 / pi)."""
@@ -471,7 +480,7 @@ def with_runs(u, lines, gap=2.0, min_run=10):
     for idx, votes in lines:
         n, _, _ = fit_line(u[idx])
         t = u[idx] @ np.array([-n[1], n[0]])
-        if max(r.size for r in _runs(t, gap)) >= min_run:
+        if _longest_run(t, gap) >= min_run:
             out.append((idx, votes))
     return out
 
