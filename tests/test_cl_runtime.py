@@ -58,32 +58,51 @@ def test_program_cache_returns_same_program():
     assert a is b and a is not c
 
 
+def _kept(folder):
+    return sorted(p.name for p in folder.rglob("*") if p.is_file())
+
+
 def test_programs_are_kept_on_disk_across_processes(tmp_path, monkeypatch):
-    from gpudist.cl import program
+    from gpudist.cl import binaries, program
     _, ctx = default_context()
     monkeypatch.setenv("GPUDIST_KERNEL_CACHE", str(tmp_path))
     monkeypatch.setattr(program, "_cache", {})          # as in a new process
     first = build_program(ctx, "remap.cl", {"CHANNELS": 2})
-    stored = sorted(p.name for p in tmp_path.rglob("*") if p.is_file())
-    assert stored, "nothing written to the kernel cache folder"
+    assert len(_kept(tmp_path)) == 1 and _kept(tmp_path)[0].endswith(".bin")
     monkeypatch.setattr(program, "_cache", {})
+    loads = []
+    real_load = binaries.load
+    monkeypatch.setattr(binaries, "load", lambda *a: loads.append(real_load(*a)) or loads[-1])
     again = build_program(ctx, "remap.cl", {"CHANNELS": 2})
-    assert again is not first and isinstance(again.pack_map, cl.Kernel)
-    assert sorted(p.name for p in tmp_path.rglob("*") if p.is_file()) == stored
+    assert loads and loads[0] is again and again is not first
+    assert isinstance(again.pack_map, cl.Kernel)
+    assert len(_kept(tmp_path)) == 1                    # no temporary left beside it
 
 
-def test_kernel_cache_off_builds_from_source(monkeypatch):
+def test_a_corrupt_kept_binary_is_rebuilt_from_source(tmp_path, monkeypatch):
     from gpudist.cl import program
+    _, ctx = default_context()
+    monkeypatch.setenv("GPUDIST_KERNEL_CACHE", str(tmp_path))
+    monkeypatch.setattr(program, "_cache", {})
+    build_program(ctx, "remap.cl", {"CHANNELS": 2})
+    (kept,) = tmp_path.rglob("*.bin")
+    kept.write_bytes(b"not a binary")
+    monkeypatch.setattr(program, "_cache", {})
+    assert isinstance(build_program(ctx, "remap.cl", {"CHANNELS": 2}).pack_map, cl.Kernel)
+    assert kept.read_bytes() != b"not a binary"         # replaced by the rebuilt one
 
-    def refuse(*args, **kwargs):
-        raise AssertionError("the binary cache was asked with GPUDIST_KERNEL_CACHE=off")
 
+def test_kernel_cache_off_keeps_nothing(tmp_path, monkeypatch):
+    from gpudist.cl import binaries, program
     _, ctx = default_context()
     monkeypatch.setenv("GPUDIST_KERNEL_CACHE", "off")
-    monkeypatch.setattr(program, "create_built_program_from_source_cached", refuse)
+    monkeypatch.setenv("XDG_CACHE_HOME", str(tmp_path))
     monkeypatch.setattr(program, "_cache", {})
-    assert program.binary_cache_dir() is False
+    assert binaries.cache_dir() is None
     assert isinstance(build_program(ctx, "remap.cl", {"CHANNELS": 2}).pack_map, cl.Kernel)
+    assert _kept(tmp_path) == []
+    monkeypatch.delenv("GPUDIST_KERNEL_CACHE")
+    assert binaries.cache_dir() == tmp_path / "gpudist" / "kernels"
 
 
 def test_build_failure_carries_log():

@@ -7,15 +7,14 @@ are kernel arguments, so a new frame size never triggers a rebuild.
 """
 import functools
 import hashlib
-import os
 import re
 import threading
 from pathlib import Path
 
 import pyopencl as cl
-from pyopencl.cache import create_built_program_from_source_cached
 
 from ..errors import KernelBuildError
+from . import binaries
 
 _INCLUDE = re.compile(r'^\s*#\s*include\s+"([^"]+)"\s*(//.*|/\*.*\*/\s*)?$')
 
@@ -74,7 +73,8 @@ _cache_lock = threading.Lock()
 
 def build_program(context, name, defines=None, extra_options=()):
     """Build kernel file ``name`` for ``context`` with ``-D`` ``defines``; cached in-process
-    per (context, source hash, options).
+    per (context, source hash, options), and across processes as device binaries
+    (:mod:`gpudist.cl.binaries`).
 
     Raises
     ------
@@ -88,46 +88,17 @@ def build_program(context, name, defines=None, extra_options=()):
         program = _cache.get(key)
     if program is not None:
         return program
-    program = _from_binary_cache(context, source, options)
-    if program is not None:
-        with _cache_lock:
-            _cache[key] = program
-        return program
-    try:
-        program = cl.Program(context, source).build(options=options)
-    except cl.RuntimeError as exc:  # build failure: pyopencl puts the log in the message
-        log = str(exc)
-        raise KernelBuildError(f"building {name} with {' '.join(options)} failed",
-                               log=log, options=options) from exc
+    # a process's first build of a file: the binary an earlier process kept, else the source
+    program = binaries.load(context, source, options)
+    if program is None:
+        try:
+            program = cl.Program(context, source).build(options=options)
+        except cl.RuntimeError as exc:  # build failure: pyopencl puts the log in the message
+            log = str(exc)
+            raise KernelBuildError(f"building {name} with {' '.join(options)} failed",
+                                   log=log, options=options) from exc
+        binaries.store(context, source, options, program)
     with _cache_lock:
         _cache[key] = program
     return program
 
-
-def binary_cache_dir():
-    """Where built programs are kept across processes: ``$GPUDIST_KERNEL_CACHE`` (a folder;
-    ``off`` or ``0``: nowhere), else pyopencl's own cache folder (None); False with
-    ``$PYOPENCL_NO_CACHE`` set true."""
-    value = os.environ.get("GPUDIST_KERNEL_CACHE", "").strip()
-    if value.lower() in ("off", "0", "false", "no"):
-        return False
-    if value:
-        return value
-    if os.environ.get("PYOPENCL_NO_CACHE", "").strip().lower() in ("1", "true", "yes", "on"):
-        return False
-    return None
-
-
-def _from_binary_cache(context, source, options):
-    """The program built through pyopencl's binary cache (a process's first build of a
-    kernel file: several times faster than PoCL's own cached source build); None when
-    caching is off or the build fails (the caller's source build then reports it)."""
-    cache_dir = binary_cache_dir()
-    if cache_dir is False:
-        return None
-    try:
-        prg, _ = create_built_program_from_source_cached(
-            context, source, " ".join(options).encode(), None, cache_dir=cache_dir)
-    except cl.Error:
-        return None
-    return cl.Program(prg)
