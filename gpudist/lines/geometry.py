@@ -34,21 +34,47 @@ def suppress_peaks(peaks, n_theta, n_rho, radius_bins=(3, 3), limit=None):
     peaks = peaks[order]
     dj, db = radius_bins
     limit = peaks.shape[0] if limit is None else int(limit)
-    alive = np.ones(peaks.shape[0], dtype=bool)
+    # the cells near a kept peak, marked as it is kept: a later peak is dropped when its cell
+    # is marked (one look-up, instead of a distance test against every peak)
+    blocked = np.zeros((n_theta, n_rho), dtype=bool)
     kept = []
-    j_all, b_all = peaks[:, 0], peaks[:, 1]
-    for m in range(peaks.shape[0]):
-        if not alive[m]:
+    for m, (j, b) in enumerate(peaks[:, :2].tolist()):
+        if 0 <= j < n_theta and 0 <= b < n_rho and blocked[j, b]:
+            continue
+        if not (0 <= j < n_theta and 0 <= b < n_rho) and _near_kept(peaks, kept, m, n_theta,
+                                                                   n_rho, dj, db):
             continue
         kept.append(m)
         if len(kept) >= limit:
             break
-        j, b = j_all[m], b_all[m]
-        dd = np.abs(j_all - j)
-        near = ((dd <= dj) & (np.abs(b_all - b) <= db)) | (
-            (n_theta - dd <= dj) & (np.abs((n_rho - 1 - b_all) - b) <= db))
-        alive &= ~near
+        _block(blocked, j, b, dj, db)
     return peaks[kept]
+
+
+def _block(blocked, j, b, dj, db):
+    """Mark the cells within (dj, db) bins of cell (j, b), and those across the theta wrap
+    (theta bins within dj of j modulo n_theta there, rho mirrored: n_rho - 1 - b)."""
+    n_theta, n_rho = blocked.shape
+    blocked[max(j - dj, 0):j + dj + 1, max(b - db, 0):b + db + 1] = True
+    mb = n_rho - 1 - b
+    cols = slice(max(mb - db, 0), max(mb + db + 1, 0))
+    if j + n_theta - dj <= n_theta - 1:               # |j' - j| >= n_theta - dj
+        blocked[max(j + n_theta - dj, 0):, cols] = True
+    if j - n_theta + dj >= 0:
+        blocked[:j - n_theta + dj + 1, cols] = True
+
+
+def _near_kept(peaks, kept, m, n_theta, n_rho, dj, db):
+    """Whether peak m (a cell outside the accumulator) lies near a kept peak (the distance
+    tests of :func:`suppress_peaks`)."""
+    if not kept:
+        return False
+    j, b = peaks[m, 0], peaks[m, 1]
+    jk, bk = peaks[kept, 0], peaks[kept, 1]
+    dd = np.abs(jk - j)
+    near = ((dd <= dj) & (np.abs(bk - b) <= db)) | (
+        (n_theta - dd <= dj) & (np.abs((n_rho - 1 - bk) - b) <= db))
+    return bool(near.any())
 
 
 def strength_scores(peaks, n_k, n_theta, n_rho, top=20):
@@ -122,6 +148,15 @@ def _runs(t, gap):
     starts = np.concatenate([[0], breaks + 1])
     ends = np.concatenate([breaks + 1, [ts.size]])
     return [order[s:e] for s, e in zip(starts, ends)]
+
+
+def _longest_run(t, gap):
+    """The number of points in the longest run of :func:`_runs` (no index arrays made)."""
+    breaks = np.nonzero(np.diff(np.sort(t)) > gap)[0]
+    if breaks.size == 0:
+        return t.size
+    return int(max(breaks[0] + 1, t.size - 1 - breaks[-1], np.max(np.diff(breaks),
+                                                                     initial=0)))
 
 
 class AngleIndex:
@@ -408,13 +443,16 @@ def _grow_once(u, nc, owner, m, idx, sin_tol, angle_tol_deg, reach, index):
         across = np.abs(w[pre] - (a + sv * (b + c * sv)))
         hit = (t >= t_lo) & (t <= t_hi) & (across <= tol_s[sl][pre])
         near.append(pre[hit] + sl.start)
-    cand = angles.order[np.concatenate(near)]
-    cand = cand[(owner[cand] == m) | (owner[cand] == -1)]
+    cand = angles.order[np.concatenate(near) if len(near) != 1 else near[0]]
+    held = owner[cand]
+    cand = cand[(held == m) | (held == -1)]
     s = ((u[cand] @ tdir) - t0) / half
     # the parabola's normal at s: (-(b + 2 c s) / half, 1) in the (t, v) frame
     slope = (b + 2.0 * c * s) / half
-    pn = (n[None, :] - slope[:, None] * tdir[None, :]) / np.sqrt(1.0 + slope ** 2)[:, None]
-    sin_d = np.abs(nc[cand, 0] * pn[:, 1] - nc[cand, 1] * pn[:, 0])
+    root = np.sqrt(1.0 + slope ** 2)
+    pn0, pn1 = (n[0] - slope * tdir[0]) / root, (n[1] - slope * tdir[1]) / root
+    nc_c = nc[cand]
+    sin_d = np.abs(nc_c[:, 0] * pn1 - nc_c[:, 1] * pn0)
     return np.sort(cand[sin_d <= sin_tol])
 
 
@@ -442,7 +480,7 @@ def with_runs(u, lines, gap=2.0, min_run=10):
     for idx, votes in lines:
         n, _, _ = fit_line(u[idx])
         t = u[idx] @ np.array([-n[1], n[0]])
-        if max(r.size for r in _runs(t, gap)) >= min_run:
+        if _longest_run(t, gap) >= min_run:
             out.append((idx, votes))
     return out
 
