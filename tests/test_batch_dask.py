@@ -6,12 +6,14 @@ import functools
 import json
 import os
 import signal
+import time
 
 import pytest
 
 distributed = pytest.importorskip("distributed")
 
 from gpudist.batch import open_client, undistort_files  # noqa: E402
+from gpudist.batch.worker import dask_task  # noqa: E402
 from gpudist.cli import main  # noqa: E402
 from gpudist.cli_rules import EXIT_OK  # noqa: E402
 from gpudist.models import RadialModel  # noqa: E402
@@ -36,6 +38,23 @@ def kill_first_attempt(marker, done):
     os.kill(os.getpid(), signal.SIGKILL)
 
 
+def _retry_after_lost_row(client, src, out, model):
+    """A task run again after its worker wrote the output and was lost before its row came
+    back (the output is newer than the batch's plan): the retry redoes it; an output older
+    than the plan is someone else's and is refused."""
+    out.mkdir()
+    dst = out / src.name
+    statuses = []
+    for planned_ns in (time.time_ns(), None):
+        dst.write_bytes(b"an earlier attempt's output")
+        planned_ns = planned_ns or time.time_ns() + 10**9
+        row = client.submit(dask_task, str(src), str(dst), model, {"overwrite": False, "sweep": False},
+                            "retry", planned_ns, pure=False).result()
+        statuses.append(row["status"])
+    assert dst.read_bytes() == b"an earlier attempt's output"      # the refused one is kept
+    return statuses
+
+
 @pytest.mark.slow
 def test_worker_killed_mid_clip_is_retried_without_partial_output(shared_data, tmp_path):
     (tmp_path / "bad.jpg").write_bytes(b"\xff\xd8\xff not a photo")
@@ -53,6 +72,8 @@ def test_worker_killed_mid_clip_is_retried_without_partial_output(shared_data, t
                    "-o", str(tmp_path / "cli"), "--scheduler", client.scheduler.address, "-q"])
         assert rc == EXIT_OK and sorted(p.name for p in (tmp_path / "cli").iterdir()) == \
             sorted([PHOTOS[0], PHOTOS[1], "manifest.jsonl"])
+        retried = _retry_after_lost_row(client, files[0], tmp_path / "retry", model)
+    assert retried == ["done", "failed"]
     pid, key = marker.read_text().split()           # the kill happened, in a worker process
     assert pid != str(os.getpid())
     lost = rows[int(key.rsplit("-", 1)[1])]         # the file it was on, by its task index

@@ -5,6 +5,7 @@ import concurrent.futures
 import multiprocessing
 import os
 import threading
+import time
 from contextlib import contextmanager
 
 from .._optional import optional, require
@@ -134,11 +135,13 @@ def run_dask(client, tasks, model, options, finish, progress):
     from distributed import as_completed
     client.subscribe_topic(FRAMES_TOPIC, lambda event: progress.frames(*event[1]))
     run_id = uuid.uuid4().hex[:8]
+    planned_ns = time.time_ns()         # every output path was free before this (the plan)
     futures = {}
     for i, src, dst in tasks:
         key = f"gpudist-undistort-{run_id}-{i}"
         futures[client.submit(dask_task, os.path.abspath(src), os.path.abspath(dst), model,
-                              options, str(src), key=key, pure=False)] = (i, src, dst)
+                              options, str(src), planned_ns, key=key,
+                              pure=False)] = (i, src, dst)
     try:
         for f in as_completed(futures):
             i, src, dst = futures[f]

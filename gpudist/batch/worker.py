@@ -106,6 +106,20 @@ class _Events:
             self.worker.log_event(FRAMES_TOPIC, (self.src, done))
 
 
-def dask_task(src, dst, model, options, label):
-    """:func:`run_file` on a Dask worker, its progress sent as events named by ``label``."""
+def written_since(dst, planned_ns):
+    """Whether ``dst`` exists and was written at or after ``planned_ns`` (``time.time_ns()``
+    when its batch found the path free and planned the file): by an earlier attempt of the
+    same task, whose worker was lost after the output's atomic rename but before its row came
+    back. That output is complete; the retry replaces it instead of failing on it."""
+    try:
+        return planned_ns is not None and os.stat(dst).st_mtime_ns >= planned_ns
+    except OSError:
+        return False
+
+
+def dask_task(src, dst, model, options, label, planned_ns=None):
+    """:func:`run_file` on a Dask worker, its progress sent as events named by ``label``; an
+    output an earlier attempt wrote after ``planned_ns`` (:func:`written_since`) is redone."""
+    if written_since(dst, planned_ns):
+        options = dict(options, overwrite=True)
     return run_file(src, dst, model, options, report=_Events(label))
