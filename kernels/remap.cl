@@ -228,15 +228,29 @@ __kernel void remap_generic(__global const PIXEL_T *src, const int w_src, const 
 /* ---- remap_taps: linear and cubic, channels in vector lanes ----
  * Per output pixel: the float map's point (x, y), its integer part and exact float32
  * fraction; a footprint of TAPS x TAPS taps from (bx, by) = (floor(x), floor(y)) - (TAPS/2 - 1).
- * When the footprint lies inside the frame (the common case) each tap is one unaligned vector
- * load of all channels (for 3 channels a 4-element load from the element before the tap, so
- * that it never reads past the frame; the footprint at (0, 0) takes the other branch), with no
- * clamps; otherwise taps outside weigh zero, their indices clamped, and the missing weight
- * goes to the fill: sum_t w_t p_t + (1 - sum_t w_t) fill. On PoCL the vector types keep the
- * work-group loop scalar (one pixel after the other, channels in SIMD lanes); widened across
- * work-items instead (a scalar kernel), its per-channel gathers ran slower (measured, CPU
- * time per 1080p frame). */
+ * A point outside [-8, n + 8] (NaN and infinities included) is moved to that bound: all its
+ * taps are then outside and it takes the fill. When the footprint lies inside the frame (the
+ * common case) each tap is one unaligned vector load of all channels (for 3 channels a
+ * 4-element load whose last lane, the next pixel's first channel, is dropped; the footprint
+ * ending at the frame's last element takes the other branch), with no clamps; otherwise taps
+ * outside weigh zero, their indices clamped, and the missing weight goes to the fill:
+ * sum_t w_t p_t + (1 - sum_t w_t) fill. On PoCL the vector types keep the work-group loop
+ * scalar (one pixel after the other, channels in SIMD lanes); widened across work-items
+ * instead (a scalar kernel), its per-channel gathers ran slower (measured, CPU time per 1080p
+ * frame). floor and rint go through FLOORF / RINTF: PoCL's library versions are software
+ * sequences with branches, the compiler's builtins one instruction each (measured: objdump of
+ * PoCL's kernel cache). */
 #if INTERP == 1 || INTERP == 2
+#if defined(__has_builtin)
+#if __has_builtin(__builtin_floorf) && __has_builtin(__builtin_rintf)
+#define FLOORF(v) __builtin_floorf(v)
+#define RINTF(v) __builtin_rintf(v)
+#endif
+#endif
+#ifndef FLOORF
+#define FLOORF(v) floor(v)
+#define RINTF(v) rint(v)
+#endif
 #define CAT_(a, b) a##b
 #define CAT(a, b) CAT_(a, b)
 #define PIXEL_MAXF ((float)(PIXEL_T)(-1))
@@ -244,9 +258,15 @@ __kernel void remap_generic(__global const PIXEL_T *src, const int w_src, const 
 #define TO_PIXEL(v) (v)
 #define TO_PIXEL4(v) (v)
 #else
-/* round half to even (rint), saturate: convert_T_sat_rte without its per-lane branches */
-#define TO_PIXEL(v) ((PIXEL_T)(int)rint((v) < 0.0f ? 0.0f : ((v) > PIXEL_MAXF ? PIXEL_MAXF : (v))))
-#define TO_PIXEL4(v) CAT(convert_, CAT(PIXEL_T, 4))(convert_int4(rint(fmin(fmax((v), 0.0f), PIXEL_MAXF))))
+/* saturate, round half to even: (int)RINTF is exact on [0, PIXEL_MAXF] */
+#define SAT_(v) ((v) < 0.0f ? 0.0f : ((v) > PIXEL_MAXF ? PIXEL_MAXF : (v)))
+#define TO_PIXEL(v) ((PIXEL_T)(int)RINTF(SAT_(v)))
+inline CAT(PIXEL_T, 4) to_pixel4(const float4 v)
+{
+    return CAT(convert_, CAT(PIXEL_T, 4))((int4)((int)RINTF(SAT_(v.x)), (int)RINTF(SAT_(v.y)),
+                                                (int)RINTF(SAT_(v.z)), (int)RINTF(SAT_(v.w))));
+}
+#define TO_PIXEL4(v) to_pixel4(v)
 #endif
 #if CHANNELS == 1
 #define TAP_T float
@@ -256,7 +276,7 @@ __kernel void remap_generic(__global const PIXEL_T *src, const int w_src, const 
 #define STORE_PIXEL(v, o) (dst[o] = TO_PIXEL(v))
 #elif CHANNELS == 3
 #define TAP_T float4
-#define TAP_IN(p) convert_float4(vload4(0, (p) - 1).yzwx)
+#define TAP_IN(p) convert_float4(vload4(0, (p)))
 #define TAP_CL(p) convert_float4((CAT(PIXEL_T, 4))(vload3(0, (p)), 0))
 #define FILL_OF(f) (f)
 #define STORE_PIXEL(v, o) vstore3(TO_PIXEL4(v).xyz, 0, dst + (o))
@@ -267,6 +287,8 @@ __kernel void remap_generic(__global const PIXEL_T *src, const int w_src, const 
 #define FILL_OF(f) (f)
 #define STORE_PIXEL(v, o) vstore4(TO_PIXEL4(v), 0, dst + (o))
 #endif
+/* the 4-element loads of 3 channels read one element past the footprint's last tap */
+#define OVER_READ (CHANNELS == 3)
 
 #if INTERP == 2
 #define TAPS 4
@@ -300,19 +322,18 @@ __kernel void remap_taps(__global const PIXEL_T *src, const int w_src, const int
     const int x = min((int)get_global_id(0), w_out - 1);
     const int i = (int)get_global_id(1) * w_out + x;
     float sx = map[2 * i], sy = map[2 * i + 1];
-    const int bad = !(sx - sx == 0.0f && sy - sy == 0.0f);       /* NaN or infinite */
-    const float lox = -8.0f, hix = (float)(w_src + 8), hiy = (float)(h_src + 8);
-    sx = bad ? lox : (sx < lox ? lox : (sx > hix ? hix : sx));
-    sy = bad ? lox : (sy < lox ? lox : (sy > hiy ? hiy : sy));
-    const float flx = floor(sx), fly = floor(sy);
+    const float lo = -8.0f, hix = (float)(w_src + 8), hiy = (float)(h_src + 8);
+    sx = sx >= lo ? (sx <= hix ? sx : hix) : lo;                  /* NaN -> lo */
+    sy = sy >= lo ? (sy <= hiy ? sy : hiy) : lo;
+    const float flx = FLOORF(sx), fly = FLOORF(sy);
     const float tx = sx - flx, ty = sy - fly;       /* exact in float32 */
-    const int fx = (int)flx, fy = (int)fly;
     float wx0, wx1, wx2, wx3, wy0, wy1, wy2, wy3;
     TAP_WEIGHTS(tx, wx);
     TAP_WEIGHTS(ty, wy);
-    const int bx = fx - (TAPS / 2 - 1), by = fy - (TAPS / 2 - 1);
+    const int bx = (int)flx - (TAPS / 2 - 1), by = (int)fly - (TAPS / 2 - 1);
     const int stride = w_src * CHANNELS;
-    if (bx >= 0 && by >= 0 && (bx | by) != 0 && bx <= w_src - TAPS && by <= h_src - TAPS) {
+    if ((uint)bx <= (uint)(w_src - TAPS) && (uint)by <= (uint)(h_src - TAPS)
+        && (!OVER_READ || bx < w_src - TAPS || by < h_src - TAPS)) {
         __global const PIXEL_T *q = src + by * stride + bx * CHANNELS;
         STORE_PIXEL(FOOT_SUM(TAP_IN, P_IN, X_IN), i * CHANNELS);
         return;
@@ -329,7 +350,6 @@ __kernel void remap_taps(__global const PIXEL_T *src, const int w_src, const int
 #endif
     const float wsum = (wx0 + wx1 + wx2 + wx3) * (wy0 + wy1 + wy2 + wy3);
     const TAP_T fv = FILL_OF(fill);
-    const TAP_T v = bad ? fv : FOOT_SUM(TAP_CL, P_CL, X_CL) + (1.0f - wsum) * fv;
-    STORE_PIXEL(v, i * CHANNELS);
+    STORE_PIXEL(FOOT_SUM(TAP_CL, P_CL, X_CL) + (1.0f - wsum) * fv, i * CHANNELS);
 }
 #endif
