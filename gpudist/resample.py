@@ -71,6 +71,7 @@ class FrameResampler(Engine):
         self.interpolation = choice(interpolation, "interpolation", INTERPOLATIONS)
         self.fill = check_fill(fill)
         self._packed_bufs = None
+        self._taps_bufs = {}
         self._frame_bufs = {}
         self._remap_setup = {}
         self._call_lock = threading.Lock()    # one frame at a time: shared kernel arguments
@@ -103,6 +104,21 @@ class FrameResampler(Engine):
                      np.int32(n), np.int32(self.size[0]), np.int32(self.size[1]),
                      label="pack_map")
         return self._packed_bufs
+
+    def _packed_taps(self, channels):
+        """remap_taps's per-pixel footprint offsets and fractions for ``channels``-channel
+        frames (kernels/remap.cl pack_taps), built on first use."""
+        bufs = self._taps_bufs.get(channels)
+        if bufs is None:
+            w, h = self.out_size
+            n = w * h
+            bufs = self._taps_bufs[channels] = (self.empty(n * 4), self.empty(n * 8))
+            kernel = self.kernel("remap.cl", "pack_taps", CHANNELS=channels,
+                                 INTERP=_INTERP_CODE[self.interpolation])
+            self.run(kernel, (round_up(n, 256),), (256,), self.distortion_map.buffer, *bufs,
+                     np.int32(n), np.int32(self.size[0]), np.int32(self.size[1]),
+                     label="pack_taps")
+        return bufs
 
     # -- frames -------------------------------------------------------------------------------
     def check_frame(self, frame):
@@ -146,7 +162,9 @@ class FrameResampler(Engine):
             kernel = self.kernel("remap.cl", name, CHANNELS=channels,
                                  PIXEL_T=_PIXEL_TYPES[dtype], IS_FLOAT=int(dtype == np.float32),
                                  INTERP=_INTERP_CODE[self.interpolation], PIX_PER_WI=per_item)
-            found = (kernel, (self.distortion_map.buffer,), cltypes.make_float4(*fill), per_item)
+            bufs = (self.distortion_map.buffer,) + (
+                self._packed_taps(channels) if name == "remap_taps" else ())
+            found = (kernel, bufs, cltypes.make_float4(*fill), per_item)
         self._remap_setup[key] = found
         return found
 

@@ -258,15 +258,26 @@ __kernel void remap_generic(__global const PIXEL_T *src, const int w_src, const 
 #define TO_PIXEL(v) (v)
 #define TO_PIXEL4(v) (v)
 #else
-/* saturate, round half to even: (int)RINTF is exact on [0, PIXEL_MAXF] */
+/* saturate, round half to even: (int)RINTF is exact on [0, PIXEL_MAXF]; the 4-lane form adds
+ * 1.5 * 2^23 (float32's unit step there is 1: the addition rounds to an integer, half to even)
+ * and reads the integer back from the bits */
 #define SAT_(v) ((v) < 0.0f ? 0.0f : ((v) > PIXEL_MAXF ? PIXEL_MAXF : (v)))
 #define TO_PIXEL(v) ((PIXEL_T)(int)RINTF(SAT_(v)))
-inline CAT(PIXEL_T, 4) to_pixel4(const float4 v)
+inline CAT(PIXEL_T, 4) to_pixel4(float4 v)
 {
-    return CAT(convert_, CAT(PIXEL_T, 4))((int4)((int)RINTF(SAT_(v.x)), (int)RINTF(SAT_(v.y)),
-                                                (int)RINTF(SAT_(v.z)), (int)RINTF(SAT_(v.w))));
+    v = v < 0.0f ? (float4)(0.0f) : v;
+    v = v > PIXEL_MAXF ? (float4)(PIXEL_MAXF) : v;
+    return CAT(convert_, CAT(PIXEL_T, 4))(as_int4(v + 12582912.0f) - 0x4B400000);
 }
 #define TO_PIXEL4(v) to_pixel4(v)
+#endif
+/* a 4-element tap load: clang (PoCL) splits vload4 of bytes into two 2-byte loads, a load
+ * through a type of alignment 1 is one instruction */
+#if defined(__clang__)
+typedef CAT(PIXEL_T, 4) __attribute__((aligned(1))) pixel4_unaligned;
+#define LOAD4(p) (*(__global const pixel4_unaligned *)(p))
+#else
+#define LOAD4(p) vload4(0, (p))
 #endif
 #if CHANNELS == 1
 #define TAP_T float
@@ -276,19 +287,24 @@ inline CAT(PIXEL_T, 4) to_pixel4(const float4 v)
 #define STORE_PIXEL(v, o) (dst[o] = TO_PIXEL(v))
 #elif CHANNELS == 3
 #define TAP_T float4
-#define TAP_IN(p) convert_float4(vload4(0, (p)))
+#define TAP_IN(p) convert_float4(LOAD4(p))
 #define TAP_CL(p) convert_float4((CAT(PIXEL_T, 4))(vload3(0, (p)), 0))
 #define FILL_OF(f) (f)
 #define STORE_PIXEL(v, o) vstore3(TO_PIXEL4(v).xyz, 0, dst + (o))
 #else
 #define TAP_T float4
-#define TAP_IN(p) convert_float4(vload4(0, (p)))
+#define TAP_IN(p) convert_float4(LOAD4(p))
 #define TAP_CL(p) TAP_IN(p)
 #define FILL_OF(f) (f)
 #define STORE_PIXEL(v, o) vstore4(TO_PIXEL4(v), 0, dst + (o))
 #endif
-/* the 4-element loads of 3 channels read one element past the footprint's last tap */
-#define OVER_READ (CHANNELS == 3)
+/* the 4-element loads of 3 channels read one element past the footprint's last tap: the
+ * footprint that ends at the frame's last element takes the clamped branch */
+#if CHANNELS == 3
+#define BEFORE_END(bx, by) ((bx) < w_src - TAPS || (by) < h_src - TAPS)
+#else
+#define BEFORE_END(bx, by) 1
+#endif
 
 #if INTERP == 2
 #define TAPS 4
@@ -314,30 +330,67 @@ inline CAT(PIXEL_T, 4) to_pixel4(const float4 v)
     const int c##k = clamp((b) + (k), 0, (n) - 1) * (unit); \
     w##k = ((uint)((b) + (k)) < (uint)(n)) ? w##k : 0.0f
 
+/* The footprint of source point (sx, sy): its top-left tap (*bx, *by) and exact fraction
+ * (*tx, *ty); returns whether it lies inside the frame (the fast branch). A point outside
+ * [-8, n + 8] (NaN and infinities included) is moved to that bound first. */
+inline int footprint(float sx, float sy, const int w_src, const int h_src, int *bx, int *by,
+                     float *tx, float *ty)
+{
+    const float lo = -8.0f, hix = (float)(w_src + 8), hiy = (float)(h_src + 8);
+    sx = sx >= lo ? (sx <= hix ? sx : hix) : lo;                  /* NaN -> lo */
+    sy = sy >= lo ? (sy <= hiy ? sy : hiy) : lo;
+    const float flx = FLOORF(sx), fly = FLOORF(sy);
+    *tx = sx - flx;                                 /* exact in float32 */
+    *ty = sy - fly;
+    *bx = (int)flx - (TAPS / 2 - 1);
+    *by = (int)fly - (TAPS / 2 - 1);
+    return (uint)*bx <= (uint)(w_src - TAPS) && (uint)*by <= (uint)(h_src - TAPS)
+           && BEFORE_END(*bx, *by);
+}
+
+/* pack_taps: once per map, what remap_taps's fast branch reads per output pixel: off[i], the
+ * element offset (by * w_src + bx) * CHANNELS of the footprint's top-left tap, or -1 where
+ * the footprint is not inside (remap_taps then works from the float map); frac[2i], frac[2i+1]
+ * the exact fractions (tx, ty). */
+__kernel void pack_taps(__global const float *map, __global int *off, __global float *frac,
+                        const int n, const int w_src, const int h_src)
+{
+    const int i = get_global_id(0);
+    if (i >= n)
+        return;
+    int bx, by;
+    float tx, ty;
+    const int inside = footprint(map[2 * i], map[2 * i + 1], w_src, h_src, &bx, &by, &tx, &ty);
+    off[i] = inside ? (by * w_src + bx) * CHANNELS : -1;
+    frac[2 * i] = tx;
+    frac[2 * i + 1] = ty;
+}
+
+/* remap_taps: off, frac from pack_taps on this map and CHANNELS; map the float map. */
 __kernel void remap_taps(__global const PIXEL_T *src, const int w_src, const int h_src,
-                         __global const float *map, __global PIXEL_T *dst,
+                         __global const float *map, __global const int *off,
+                         __global const float *frac, __global PIXEL_T *dst,
                          const int w_out, const int h_out, const float4 fill)
 {
     /* the last work-item of a row may redo the row's last pixel: same value, no branch */
     const int x = min((int)get_global_id(0), w_out - 1);
     const int i = (int)get_global_id(1) * w_out + x;
-    float sx = map[2 * i], sy = map[2 * i + 1];
-    const float lo = -8.0f, hix = (float)(w_src + 8), hiy = (float)(h_src + 8);
-    sx = sx >= lo ? (sx <= hix ? sx : hix) : lo;                  /* NaN -> lo */
-    sy = sy >= lo ? (sy <= hiy ? sy : hiy) : lo;
-    const float flx = FLOORF(sx), fly = FLOORF(sy);
-    const float tx = sx - flx, ty = sy - fly;       /* exact in float32 */
-    float wx0, wx1, wx2, wx3, wy0, wy1, wy2, wy3;
-    TAP_WEIGHTS(tx, wx);
-    TAP_WEIGHTS(ty, wy);
-    const int bx = (int)flx - (TAPS / 2 - 1), by = (int)fly - (TAPS / 2 - 1);
     const int stride = w_src * CHANNELS;
-    if ((uint)bx <= (uint)(w_src - TAPS) && (uint)by <= (uint)(h_src - TAPS)
-        && (!OVER_READ || bx < w_src - TAPS || by < h_src - TAPS)) {
-        __global const PIXEL_T *q = src + by * stride + bx * CHANNELS;
+    const int o = off[i];
+    float wx0, wx1, wx2, wx3, wy0, wy1, wy2, wy3;
+    if (o >= 0) {
+        const float tx = frac[2 * i], ty = frac[2 * i + 1];
+        TAP_WEIGHTS(tx, wx);
+        TAP_WEIGHTS(ty, wy);
+        __global const PIXEL_T *q = src + o;
         STORE_PIXEL(FOOT_SUM(TAP_IN, P_IN, X_IN), i * CHANNELS);
         return;
     }
+    int bx, by;
+    float tx, ty;
+    footprint(map[2 * i], map[2 * i + 1], w_src, h_src, &bx, &by, &tx, &ty);
+    TAP_WEIGHTS(tx, wx);
+    TAP_WEIGHTS(ty, wy);
     CLAMP_TAP(0, bx, w_src, wx, cx, CHANNELS);
     CLAMP_TAP(1, bx, w_src, wx, cx, CHANNELS);
     CLAMP_TAP(0, by, h_src, wy, ry, stride);
