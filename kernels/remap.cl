@@ -274,8 +274,14 @@ inline CAT(PIXEL_T, 4) to_pixel4(float4 v)
 /* a 4-element tap load: clang (PoCL) splits vload4 of bytes into two 2-byte loads, a load
  * through a type of alignment 1 is one instruction */
 #if defined(__clang__)
+#define IS_BYTE_uchar 1
+#if CAT(IS_BYTE_, PIXEL_T)            /* PIXEL_T is uchar (IS_BYTE_ushort, IS_BYTE_float: 0) */
+typedef uint __attribute__((aligned(1))) pixel4_unaligned;      /* zero-extends from memory */
+#define LOAD4(p) as_uchar4(*(__global const pixel4_unaligned *)(p))
+#else
 typedef CAT(PIXEL_T, 4) __attribute__((aligned(1))) pixel4_unaligned;
 #define LOAD4(p) (*(__global const pixel4_unaligned *)(p))
+#endif
 #else
 #define LOAD4(p) vload4(0, (p))
 #endif
@@ -319,6 +325,38 @@ typedef CAT(PIXEL_T, 4) __attribute__((aligned(1))) pixel4_unaligned;
 #define TAP_WEIGHTS(t, w) w##0 = 1.0f - t; w##1 = t; w##2 = 0.0f; w##3 = 0.0f
 #define ROW_SUM(LD, p, X) (wx0 * LD((p) + X(0)) + wx1 * LD((p) + X(1)))
 #define FOOT_SUM(LD, P, X) (wy0 * ROW_SUM(LD, P(0), X) + wy1 * ROW_SUM(LD, P(1), X))
+#endif
+/* the fast branch's sum: for 3 channels two taps of a row (6 elements) come in one 8-element
+ * load (its last 2 elements, past the taps, weigh 0), weighted on 8 lanes (wx0 on lanes 0-2,
+ * wx1 on 3-5) and the halves added; otherwise tap by tap */
+#if CHANNELS == 3
+#if defined(__clang__)
+#if CAT(IS_BYTE_, PIXEL_T)
+typedef ulong __attribute__((aligned(1))) pixel8_unaligned;
+#define LOAD8(p) as_uchar8(*(__global const pixel8_unaligned *)(p))
+#else
+typedef CAT(PIXEL_T, 8) __attribute__((aligned(1))) pixel8_unaligned;
+#define LOAD8(p) (*(__global const pixel8_unaligned *)(p))
+#endif
+#else
+#define LOAD8(p) vload8(0, (p))
+#endif
+#define PAIR(p) convert_float8(LOAD8(p))
+#define PAIR_W(a, b) ((float8)(a, a, a, b, b, b, 0.0f, 0.0f))
+#if TAPS == 2
+#define FAST_ROWS(q) ((wy0 * PAIR(q) + wy1 * PAIR((q) + stride)) * PAIR_W(wx0, wx1))
+#else
+#define COL_SUM(p) (wy0 * PAIR(p) + wy1 * PAIR((p) + stride) + wy2 * PAIR((p) + 2 * stride) \
+                    + wy3 * PAIR((p) + 3 * stride))
+#define FAST_ROWS(q) (COL_SUM(q) * PAIR_W(wx0, wx1) + COL_SUM((q) + 6) * PAIR_W(wx2, wx3))
+#endif
+inline float4 halves_added(const float8 a)
+{
+    return a.s0123 + (float4)(a.s345, 0.0f);
+}
+#define FAST_SUM(q) halves_added(FAST_ROWS(q))
+#else
+#define FAST_SUM(q) FOOT_SUM(TAP_IN, P_IN, X_IN)
 #endif
 /* tap k of the footprint: inside, offsets from its top-left q; at the border, clamped */
 #define X_IN(k) ((k) * CHANNELS)
@@ -383,7 +421,7 @@ __kernel void remap_taps(__global const PIXEL_T *src, const int w_src, const int
         TAP_WEIGHTS(tx, wx);
         TAP_WEIGHTS(ty, wy);
         __global const PIXEL_T *q = src + o;
-        STORE_PIXEL(FOOT_SUM(TAP_IN, P_IN, X_IN), i * CHANNELS);
+        STORE_PIXEL(FAST_SUM(q), i * CHANNELS);
         return;
     }
     int bx, by;
