@@ -18,9 +18,9 @@ _PIXEL_TYPES = {np.dtype(np.uint8): "uchar", np.dtype(np.uint16): "ushort",
 _CHANNELS = (1, 3, 4)
 #: fixed-point bits of the 8-bit linear path's weights (2^-15: 0.02 grey levels at most)
 WEIGHT_BITS = 15
-#: output pixels per work-item of the 8-bit linear and of the nearest (remap_generic) kernels,
-#: and the work-group width of all (tuned on PoCL with bench/bench_undistort.py); remap_taps
-#: (linear and cubic of the other types) takes one pixel per work-item
+#: output pixels per work-item of the grey 8-bit linear and of the nearest (remap_generic)
+#: kernels, and the work-group width of all (tuned on PoCL with bench/bench_undistort.py);
+#: remap_taps (linear and cubic of the other frames) takes one pixel per work-item
 PIX_PER_WI_U8 = 1
 PIX_PER_WI = 4
 LOCAL_X = 64
@@ -149,7 +149,10 @@ class FrameResampler(Engine):
         if found is not None:
             return found
         fill = self._fill_for(channels, dtype)
-        if dtype == np.uint8 and self.interpolation == "linear":
+        if dtype == np.uint8 and self.interpolation == "linear" and channels == 1:
+            # grey 8-bit linear: the fixed-point kernel (one byte per tap, integer weights)
+            # beats remap_taps's float lanes there; with 3 or 4 channels remap_taps is faster
+            # (bench/bench_undistort.py)
             kernel = self.kernel("remap.cl", "remap_u8_linear", CHANNELS=channels,
                                  WEIGHT_BITS=WEIGHT_BITS, PIX_PER_WI=PIX_PER_WI_U8)
             found = (kernel, self._packed_map(), cltypes.make_int4(*(int(round(v)) for v in fill)),

@@ -14,15 +14,17 @@
  *   WEIGHT_BITS  fixed-point bits of the 8-bit linear weights         (default 15)
  *   PIX_PER_WI consecutive output pixels per work-item               (default 1)
  * Kernels:
- *   pack_map         the fixed-point map of the 8-bit linear path, from the float map
- *   remap_u8_linear  8-bit linear fast path on that map: integer weights in 2^-WEIGHT_BITS
+ *   pack_map         the fixed-point map of the grey 8-bit linear path, from the float map
+ *   remap_u8_linear  grey 8-bit linear path on that map: integer weights in 2^-WEIGHT_BITS
  *                    units computed from the float map's exact fractions
  *   remap_generic    any PIXEL_T, any INTERP, on the float map, float32 arithmetic (the
  *                    nearest path; kept as the plain form of the resampling rule)
- *   remap_taps       any PIXEL_T, INTERP 1 or 2, on the float map, float32 arithmetic: the
- *                    linear and cubic paths, one output pixel per work-item, channels in the
- *                    lanes of a float4 and, for footprints wholly inside the frame, no clamp
- *                    and no mask
+ *   pack_taps        per output pixel, once per map: the element offset of its footprint
+ *                    (or -1 where the footprint is not inside) and its exact fractions
+ *   remap_taps       any PIXEL_T, INTERP 1 or 2, float32 arithmetic: the linear and cubic
+ *                    paths (but grey 8-bit linear), one output pixel per work-item, channels
+ *                    in vector lanes; footprints wholly inside the frame read pack_taps's
+ *                    offset and fractions (no clamp, no mask), the others the float map
  * Convention: pixel (0, 0) is the centre of the top-left pixel; rows are contiguous, row
  * stride = w * CHANNELS elements.
  */
@@ -326,10 +328,11 @@ typedef CAT(PIXEL_T, 4) __attribute__((aligned(1))) pixel4_unaligned;
 #define ROW_SUM(LD, p, X) (wx0 * LD((p) + X(0)) + wx1 * LD((p) + X(1)))
 #define FOOT_SUM(LD, P, X) (wy0 * ROW_SUM(LD, P(0), X) + wy1 * ROW_SUM(LD, P(1), X))
 #endif
-/* the fast branch's sum: for 3 channels two taps of a row (6 elements) come in one 8-element
- * load (its last 2 elements, past the taps, weigh 0), weighted on 8 lanes (wx0 on lanes 0-2,
- * wx1 on 3-5) and the halves added; otherwise tap by tap */
-#if CHANNELS == 3
+/* the fast branch's sum: for 3 and 4 channels the two taps of a footprint row come in one
+ * 8-element load (for 3 channels its last 2 elements, past the taps, weigh 0), weighted on 8
+ * lanes (wx0 on the first tap's lanes, wx1 on the second's) and the halves added; for 1
+ * channel tap by tap */
+#if CHANNELS >= 3
 #if defined(__clang__)
 #if CAT(IS_BYTE_, PIXEL_T)
 typedef ulong __attribute__((aligned(1))) pixel8_unaligned;
@@ -342,17 +345,24 @@ typedef CAT(PIXEL_T, 8) __attribute__((aligned(1))) pixel8_unaligned;
 #define LOAD8(p) vload8(0, (p))
 #endif
 #define PAIR(p) convert_float8(LOAD8(p))
+#if CHANNELS == 3
 #define PAIR_W(a, b) ((float8)(a, a, a, b, b, b, 0.0f, 0.0f))
+#define HALVES(a) ((a).s0123 + (float4)((a).s345, 0.0f))
+#else
+#define PAIR_W(a, b) ((float8)(a, a, a, a, b, b, b, b))
+#define HALVES(a) ((a).lo + (a).hi)
+#endif
 #if TAPS == 2
 #define FAST_ROWS(q) ((wy0 * PAIR(q) + wy1 * PAIR((q) + stride)) * PAIR_W(wx0, wx1))
 #else
 #define COL_SUM(p) (wy0 * PAIR(p) + wy1 * PAIR((p) + stride) + wy2 * PAIR((p) + 2 * stride) \
                     + wy3 * PAIR((p) + 3 * stride))
-#define FAST_ROWS(q) (COL_SUM(q) * PAIR_W(wx0, wx1) + COL_SUM((q) + 6) * PAIR_W(wx2, wx3))
+#define FAST_ROWS(q) (COL_SUM(q) * PAIR_W(wx0, wx1) \
+                      + COL_SUM((q) + 2 * CHANNELS) * PAIR_W(wx2, wx3))
 #endif
 inline float4 halves_added(const float8 a)
 {
-    return a.s0123 + (float4)(a.s345, 0.0f);
+    return HALVES(a);
 }
 #define FAST_SUM(q) halves_added(FAST_ROWS(q))
 #else
