@@ -228,20 +228,20 @@ __kernel void remap_generic(__global const PIXEL_T *src, const int w_src, const 
 
 
 /* ---- remap_taps: linear and cubic, channels in vector lanes ----
- * Per output pixel: the float map's point (x, y), its integer part and exact float32
- * fraction; a footprint of TAPS x TAPS taps from (bx, by) = (floor(x), floor(y)) - (TAPS/2 - 1).
- * A point outside [-8, n + 8] (NaN and infinities included) is moved to that bound: all its
- * taps are then outside and it takes the fill. When the footprint lies inside the frame (the
- * common case) each tap is one unaligned vector load of all channels (for 3 channels a
- * 4-element load whose last lane, the next pixel's first channel, is dropped; the footprint
- * ending at the frame's last element takes the other branch), with no clamps; otherwise taps
- * outside weigh zero, their indices clamped, and the missing weight goes to the fill:
- * sum_t w_t p_t + (1 - sum_t w_t) fill. On PoCL the vector types keep the work-group loop
- * scalar (one pixel after the other, channels in SIMD lanes); widened across work-items
- * instead (a scalar kernel), its per-channel gathers ran slower (measured, CPU time per 1080p
- * frame). floor and rint go through FLOORF / RINTF: PoCL's library versions are software
- * sequences with branches, the compiler's builtins one instruction each (measured: objdump of
- * PoCL's kernel cache). */
+ * Per output pixel: the float map's point (x, y), its integer part and float32 fraction
+ * (exact for x >= 0); a footprint of TAPS x TAPS taps from (bx, by) = (floor(x), floor(y)) -
+ * (TAPS/2 - 1). A point outside [-8, n + 8] (NaN and infinities included) is moved to that
+ * bound: all its taps are then outside and it takes the fill. pack_taps stores, once per map,
+ * the footprint's element offset where it lies inside the frame (the common case) and the
+ * fractions; there remap_taps reads those (no floor, no clamp, no test but off >= 0) and loads
+ * each row of taps in unaligned vector loads of all channels (FAST_SUM). Elsewhere it works
+ * from the float map: taps outside weigh zero, their indices clamped, and the missing weight
+ * goes to the fill: sum_t w_t p_t + (1 - sum_t w_t) fill. The loop is latency-bound on PoCL
+ * (one pixel after the other, channels in SIMD lanes): fewer instructions per pixel let more
+ * pixels overlap. Widened across work-items instead (a scalar kernel, 16 lanes), its
+ * per-channel gathers ran 3-5x slower (measured, CPU time per 1080p frame). floor and rint go
+ * through FLOORF / RINTF: PoCL's library versions are software sequences with branches, the
+ * compiler's builtins one instruction each (objdump of PoCL's kernel cache). */
 #if INTERP == 1 || INTERP == 2
 #if defined(__has_builtin)
 #if __has_builtin(__builtin_floorf) && __has_builtin(__builtin_rintf)
@@ -388,7 +388,7 @@ inline int footprint(float sx, float sy, const int w_src, const int h_src, int *
     sx = sx >= lo ? (sx <= hix ? sx : hix) : lo;                  /* NaN -> lo */
     sy = sy >= lo ? (sy <= hiy ? sy : hiy) : lo;
     const float flx = FLOORF(sx), fly = FLOORF(sy);
-    *tx = sx - flx;                                 /* exact in float32 */
+    *tx = sx - flx;                 /* exact in float32 for sx >= 0 (every inside footprint) */
     *ty = sy - fly;
     *bx = (int)flx - (TAPS / 2 - 1);
     *by = (int)fly - (TAPS / 2 - 1);

@@ -53,3 +53,34 @@ def test_fraction_just_below_an_integer_uses_the_floor_tap(interpolation, dtype,
         # noise of full contrast: a tap off by one float32 step of fraction would be 2 levels
         diff = np.abs(out.astype(np.float64) - ref.to_dtype(expect, dtype))
         assert diff.max() <= 1, f"max difference {diff.max()} levels"
+
+
+@pytest.mark.parametrize("interpolation", ["linear", "cubic"])
+@pytest.mark.parametrize("channels", [1, 3, 4])
+def test_packed_taps_match_their_twin(interpolation, channels, rng, device):
+    """pack_taps's offsets and fractions equal the float64 twin's (exactly where the fast branch
+    reads them): points one float32
+    step below an integer, NaN and infinite entries, far outside, and the footprints that end
+    at the frame's last element (inside for 1 and 4 channels, not for 3)."""
+    w, h = SIZE
+    taps = 2 if interpolation == "linear" else 4
+    pts = _below_integers(rng)
+    pts[1, :4] = [(np.nan, 3.0), (5.0, np.inf), (-np.inf, np.nan), (1e30, -1e30)]
+    last = (w - taps + (taps // 2 - 1), h - taps + (taps // 2 - 1))    # bx, by at the far end
+    pts[1, 4:7] = [(last[0] + 0.5, last[1] + 0.25), (last[0] + 0.5, last[1] - 0.75),
+                   (last[0] - 0.5, last[1] + 0.25)]
+    res = _resampler_on(pts, interpolation, device)
+    off_buf, frac_buf = res._packed_taps(channels)
+    off = np.empty((h, w), np.int32)
+    frac = np.empty((h, w, 2), np.float32)
+    cl.enqueue_copy(res.queue, off, off_buf)
+    cl.enqueue_copy(res.queue, frac, frac_buf)
+    expect_off, expect_frac = ref.pack_taps(pts, SIZE, interpolation, channels)
+    np.testing.assert_array_equal(off, expect_off)
+    inside = expect_off >= 0
+    np.testing.assert_array_equal(frac[inside], expect_frac[inside])    # exact: x >= 0 there
+    # x in (-1, 0): x + 1 rounds in float32 (the clamped branch computes it the same way)
+    np.testing.assert_allclose(frac[~inside], expect_frac[~inside], rtol=0, atol=6e-8)
+    assert (off[1, :4] == -1).all() and (off[1, 5:7] >= 0).all()
+    assert (off[1, 4] == -1) == (channels == 3)
+    assert ((off >= 0).mean() > 0.5) and (off < w * h * channels).all()

@@ -67,3 +67,28 @@ def to_dtype(values, dtype):
         return values.astype(dtype)
     info = np.iinfo(dtype)
     return np.clip(np.rint(values), info.min, info.max).astype(dtype)
+
+
+def pack_taps(map_xy, size, interpolation, channels):
+    """Float64 twin of kernels/remap.cl pack_taps: per output pixel of ``map_xy`` ((ho, wo, 2)
+    source points in a frame of ``size`` (w, h)), the element offset ``(by * w + bx) *
+    channels`` of its footprint's top-left tap (bx, by) = floor(x, y) - (TAPS/2 - 1), TAPS 2
+    (linear) or 4 (cubic), where the footprint lies inside the frame, -1 where not (and, with 3
+    channels, where it ends at the frame's last element: the kernel's 8-element loads read two
+    elements past it); and the fractions (x - floor x, y - floor y), after points outside
+    [-8, n + 8] (NaN: -8) are moved to that bound. Returns (off (ho, wo) int64, frac (ho, wo, 2)
+    float64)."""
+    w, h = size
+    taps = {"linear": 2, "cubic": 4}[interpolation]
+    frac, base = [], []
+    for v, n in ((map_xy[..., 0], w), (map_xy[..., 1], h)):
+        v = np.asarray(v, dtype=np.float64)
+        v = np.where(v >= -8, np.minimum(v, n + 8), -8.0)
+        fl = np.floor(v)
+        frac.append(v - fl)
+        base.append(fl.astype(np.int64) - (taps // 2 - 1))
+    bx, by = base
+    inside = (bx >= 0) & (bx <= w - taps) & (by >= 0) & (by <= h - taps)
+    if channels == 3:
+        inside &= (bx < w - taps) | (by < h - taps)
+    return np.where(inside, (by * w + bx) * channels, -1), np.stack(frac, -1)
