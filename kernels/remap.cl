@@ -329,9 +329,9 @@ typedef CAT(PIXEL_T, 4) __attribute__((aligned(1))) pixel4_unaligned;
 #define FOOT_SUM(LD, P, X) (wy0 * ROW_SUM(LD, P(0), X) + wy1 * ROW_SUM(LD, P(1), X))
 #endif
 /* the fast branch's sum: for 3 and 4 channels the two taps of a footprint row come in one
- * 8-element load (for 3 channels its last 2 elements, past the taps, weigh 0), weighted on 8
- * lanes (wx0 on the first tap's lanes, wx1 on the second's) and the halves added; for 1
- * channel tap by tap */
+ * 8-element load (for 3 channels its last 2 elements lie past the taps), the rows weighted
+ * on 8 lanes, then the first tap's lanes times wx0 plus the second's times wx1; for 1 channel
+ * tap by tap */
 #if CHANNELS >= 3
 #if defined(__clang__)
 #if CAT(IS_BYTE_, PIXEL_T)
@@ -345,26 +345,25 @@ typedef CAT(PIXEL_T, 8) __attribute__((aligned(1))) pixel8_unaligned;
 #define LOAD8(p) vload8(0, (p))
 #endif
 #define PAIR(p) convert_float8(LOAD8(p))
+/* the second tap of a pair: lanes 3-6 (3 channels) or 4-7 (4 channels) */
 #if CHANNELS == 3
-#define PAIR_W(a, b) ((float8)(a, a, a, b, b, b, 0.0f, 0.0f))
-#define HALVES(a) ((a).s0123 + (float4)((a).s345, 0.0f))
+#define SECOND(a) ((a).s3456)
 #else
-#define PAIR_W(a, b) ((float8)(a, a, a, a, b, b, b, b))
-#define HALVES(a) ((a).lo + (a).hi)
+#define SECOND(a) ((a).hi)
 #endif
+#define PAIR_SUM(a, wa, wb) ((wa) * (a).lo + (wb) * SECOND(a))
 #if TAPS == 2
-#define FAST_ROWS(q) ((wy0 * PAIR(q) + wy1 * PAIR((q) + stride)) * PAIR_W(wx0, wx1))
+#define FAST_SUM(q) pair_sum(wy0 * PAIR(q) + wy1 * PAIR((q) + stride), wx0, wx1)
 #else
 #define COL_SUM(p) (wy0 * PAIR(p) + wy1 * PAIR((p) + stride) + wy2 * PAIR((p) + 2 * stride) \
                     + wy3 * PAIR((p) + 3 * stride))
-#define FAST_ROWS(q) (COL_SUM(q) * PAIR_W(wx0, wx1) \
-                      + COL_SUM((q) + 2 * CHANNELS) * PAIR_W(wx2, wx3))
+#define FAST_SUM(q) (pair_sum(COL_SUM(q), wx0, wx1) + pair_sum(COL_SUM((q) + 2 * CHANNELS), \
+                                                              wx2, wx3))
 #endif
-inline float4 halves_added(const float8 a)
+inline float4 pair_sum(const float8 a, const float wa, const float wb)
 {
-    return HALVES(a);
+    return PAIR_SUM(a, wa, wb);
 }
-#define FAST_SUM(q) halves_added(FAST_ROWS(q))
 #else
 #define FAST_SUM(q) FOOT_SUM(TAP_IN, P_IN, X_IN)
 #endif
