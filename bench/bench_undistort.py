@@ -16,6 +16,18 @@ from timing import environment, interleaved, medians, report, write_json
 SIZES = {"1080p": (1920, 1080), "4k": (3840, 2160)}
 
 
+def profiled(gpudist, model, size, frame, interp):
+    """(workload, kernel_ms): a call on an Undistorter with a profiling queue, timed among the
+    others, and the median duration of its resampling kernel alone (profiling events) over
+    its calls after the first: what the whole call adds is the buffer wrapping and the read-back."""
+    u = gpudist.Undistorter(model, size, interpolation=interp, profile=True)
+    out = np.empty_like(frame)
+    u(frame, out=out)
+    u.events.clear()
+    return (lambda: u(frame, out=out)), (
+        lambda: float(np.median([ms for label, ms in u.log_profile() if label == "remap"])))
+
+
 def other_frames(cv2, gpudist, ref, model, size, frame8, m, mapx, mapy, m16, m16f, repeats):
     """uint16 and float32 RGB frames (linear) and uint8 cubic against cv2.remap on the same map
     (float32 and 16-bit maps); returns {case: medians and ratios}."""
@@ -35,8 +47,10 @@ def other_frames(cv2, gpudist, ref, model, size, frame8, m, mapx, mapy, m16, m16
             exact = ref.to_dtype(exact, frame.dtype)
         err = float(np.abs(out[rows].astype(np.float64) - exact).max())
         assert err <= (1e-4 if frame.dtype == np.float32 else 1), (kind, err)
+        prof_call, prof_kernel = profiled(gpudist, model, size, frame, interp)
         t = interleaved({
             "gpudist": lambda: u(frame, out=out),
+            "gpudist, profiling queue": prof_call,
             "cv2.remap float32 maps": lambda: cv2.remap(frame, mapx, mapy, cv_interp, dst=out,
                                                         borderMode=cv2.BORDER_CONSTANT),
             "cv2.remap 16-bit maps": lambda: cv2.remap(frame, m16, m16f, cv_interp, dst=out,
@@ -45,7 +59,9 @@ def other_frames(cv2, gpudist, ref, model, size, frame8, m, mapx, mapy, m16, m16
         med = medians(t)
         report(f"{w}x{h} {kind}, per frame (max error vs float64: gpudist {err:.2g})", med,
                baseline="gpudist")
-        results[kind] = {"frame_ms": med, "max_error": err,
+        kern = prof_kernel()
+        print(f"  gpudist kernel alone {kern:.3f} ms (profiling events)")
+        results[kind] = {"frame_ms": med, "kernel_ms": kern, "max_error": err,
                          "ratio_vs_cv2_float": med["gpudist"] / med["cv2.remap float32 maps"],
                          "ratio_vs_cv2_fixed": med["gpudist"] / med["cv2.remap 16-bit maps"]}
     return results
@@ -107,7 +123,9 @@ def main():
             cv2.remap(frame, m16, m16f, cv2.INTER_LINEAR, dst=out,
                       borderMode=cv2.BORDER_CONSTANT)
 
-        t = interleaved({"gpudist": ours, "cv2.remap float32 maps": cv_float,
+        prof_call, prof_kernel = profiled(gpudist, model, (w, h), frame, "linear")
+        t = interleaved({"gpudist": ours, "gpudist, profiling queue": prof_call,
+                         "cv2.remap float32 maps": cv_float,
                          "cv2.remap 16-bit maps": cv_fixed}, repeats=args.repeats)
         med = medians(t)
         t_ref = interleaved({"numpy reference remap": lambda: ref.remap(frame, m, "linear", 0)},
@@ -115,6 +133,8 @@ def main():
         med.update(medians(t_ref))
         report(f"{name} RGB uint8 linear, per frame (max error vs float64: gpudist {err_ours}, "
                f"cv2 {err_cv} grey levels)", med, baseline="gpudist")
+        kern = prof_kernel()
+        print(f"  gpudist kernel alone {kern:.3f} ms (profiling events)")
         other = other_frames(cv2, gpudist, ref, model, (w, h), frame, m, mapx, mapy, m16, m16f,
                              args.repeats)
 
@@ -151,7 +171,7 @@ def main():
                baseline="cv2.initUndistortRectifyMap")
         cv_ms = medm["cv2.initUndistortRectifyMap"]
         results["cases"][name] = {
-            "frame_ms": med, "map_ms": medm,
+            "frame_ms": med, "kernel_ms": kern, "map_ms": medm,
             "ratio_vs_cv2_float": med["gpudist"] / med["cv2.remap float32 maps"],
             "ratio_vs_cv2_fixed": med["gpudist"] / med["cv2.remap 16-bit maps"],
             "ratio_map_vs_cv2": medm["gpudist radial map, on the device"] / cv_ms,
