@@ -2,8 +2,8 @@
  *
  * Taps outside the source frame, and every tap of an invalid (NaN) map entry, take the fill
  * value (constant border, like OpenCV's BORDER_CONSTANT): a source point at x = -0.3 blends
- * 70 % of pixel 0 with 30 % fill. Tap handling has no branch per tap: the 8-bit linear path
- * folds the border into its packed weights, the others clamp indices and mask weights (and
+ * 70 % of pixel 0 with 30 % fill. Tap handling has no branch per tap: the grey 8-bit linear
+ * path folds the border into its packed weights, the others clamp indices and mask weights (and
  * remap_taps skips both, with one branch per pixel, where the footprint is inside).
  *
  * Needs (build options, with defaults):
