@@ -273,20 +273,6 @@ inline CAT(PIXEL_T, 4) to_pixel4(float4 v)
 }
 #define TO_PIXEL4(v) to_pixel4(v)
 #endif
-/* a 4-element tap load: clang (PoCL) splits vload4 of bytes into two 2-byte loads, a load
- * through a type of alignment 1 is one instruction */
-#if defined(__clang__)
-#define IS_BYTE_uchar 1
-#if CAT(IS_BYTE_, PIXEL_T)            /* PIXEL_T is uchar (IS_BYTE_ushort, IS_BYTE_float: 0) */
-typedef uint __attribute__((aligned(1))) pixel4_unaligned;      /* zero-extends from memory */
-#define LOAD4(p) as_uchar4(*(__global const pixel4_unaligned *)(p))
-#else
-typedef CAT(PIXEL_T, 4) __attribute__((aligned(1))) pixel4_unaligned;
-#define LOAD4(p) (*(__global const pixel4_unaligned *)(p))
-#endif
-#else
-#define LOAD4(p) vload4(0, (p))
-#endif
 #if CHANNELS == 1
 #define TAP_T float
 #define TAP_IN(p) ((float)*(p))
@@ -295,19 +281,17 @@ typedef CAT(PIXEL_T, 4) __attribute__((aligned(1))) pixel4_unaligned;
 #define STORE_PIXEL(v, o) (dst[o] = TO_PIXEL(v))
 #elif CHANNELS == 3
 #define TAP_T float4
-#define TAP_IN(p) convert_float4(LOAD4(p))
 #define TAP_CL(p) convert_float4((CAT(PIXEL_T, 4))(vload3(0, (p)), 0))
 #define FILL_OF(f) (f)
 #define STORE_PIXEL(v, o) vstore3(TO_PIXEL4(v).xyz, 0, dst + (o))
 #else
 #define TAP_T float4
-#define TAP_IN(p) convert_float4(LOAD4(p))
-#define TAP_CL(p) TAP_IN(p)
+#define TAP_CL(p) convert_float4(vload4(0, (p)))
 #define FILL_OF(f) (f)
 #define STORE_PIXEL(v, o) vstore4(TO_PIXEL4(v), 0, dst + (o))
 #endif
-/* the 4-element loads of 3 channels read one element past the footprint's last tap: the
- * footprint that ends at the frame's last element takes the clamped branch */
+/* the 8-element loads of 3 channels (FAST_SUM) read two elements past a footprint row's last
+ * tap: the footprint that ends at the frame's last element takes the clamped branch */
 #if CHANNELS == 3
 #define BEFORE_END(bx, by) ((bx) < w_src - TAPS || (by) < h_src - TAPS)
 #else
@@ -333,8 +317,11 @@ typedef CAT(PIXEL_T, 4) __attribute__((aligned(1))) pixel4_unaligned;
  * on 8 lanes, then the first tap's lanes times wx0 plus the second's times wx1; for 1 channel
  * tap by tap */
 #if CHANNELS >= 3
+/* a load through a type of alignment 1 is one instruction under clang (PoCL), where PoCL's
+ * vload4 of bytes was two 2-byte loads and a shuffle (objdump of its kernel cache) */
 #if defined(__clang__)
-#if CAT(IS_BYTE_, PIXEL_T)
+#define IS_BYTE_uchar 1
+#if CAT(IS_BYTE_, PIXEL_T)            /* PIXEL_T is uchar (IS_BYTE_ushort, IS_BYTE_float: 0) */
 typedef ulong __attribute__((aligned(1))) pixel8_unaligned;
 #define LOAD8(p) as_uchar8(*(__global const pixel8_unaligned *)(p))
 #else
