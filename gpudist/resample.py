@@ -18,9 +18,9 @@ _PIXEL_TYPES = {np.dtype(np.uint8): "uchar", np.dtype(np.uint16): "ushort",
 _CHANNELS = (1, 3, 4)
 #: fixed-point bits of the 8-bit linear path's weights (2^-15: 0.02 grey levels at most)
 WEIGHT_BITS = 15
-#: output pixels per work-item of the 8-bit linear and of the nearest (remap_generic) kernels,
-#: and the work-group width of all (tuned on PoCL with bench/bench_undistort.py); remap_taps
-#: (linear and cubic of the other types) takes one pixel per work-item
+#: output pixels per work-item of the grey 8-bit linear and of the nearest (remap_generic)
+#: kernels, and the work-group width of all (tuned on PoCL with bench/bench_undistort.py);
+#: remap_taps (linear and cubic of the other frames) takes one pixel per work-item
 PIX_PER_WI_U8 = 1
 PIX_PER_WI = 4
 LOCAL_X = 64
@@ -71,6 +71,7 @@ class FrameResampler(Engine):
         self.interpolation = choice(interpolation, "interpolation", INTERPOLATIONS)
         self.fill = check_fill(fill)
         self._packed_bufs = None
+        self._taps_bufs = {}
         self._frame_bufs = {}
         self._remap_setup = {}
         self._call_lock = threading.Lock()    # one frame at a time: shared kernel arguments
@@ -104,6 +105,21 @@ class FrameResampler(Engine):
                      label="pack_map")
         return self._packed_bufs
 
+    def _packed_taps(self, channels):
+        """remap_taps's per-pixel footprint offsets and fractions for ``channels``-channel
+        frames (kernels/remap.cl pack_taps), built on first use."""
+        bufs = self._taps_bufs.get(channels)
+        if bufs is None:
+            w, h = self.out_size
+            n = w * h
+            bufs = self._taps_bufs[channels] = (self.empty(n * 4), self.empty(n * 8))
+            kernel = self.kernel("remap.cl", "pack_taps", CHANNELS=channels,
+                                 INTERP=_INTERP_CODE[self.interpolation])
+            self.run(kernel, (round_up(n, 256),), (256,), self.distortion_map.buffer, *bufs,
+                     np.int32(n), np.int32(self.size[0]), np.int32(self.size[1]),
+                     label="pack_taps")
+        return bufs
+
     # -- frames -------------------------------------------------------------------------------
     def check_frame(self, frame):
         """``frame`` as a C-contiguous array the engine takes, with its channel count; raises
@@ -133,7 +149,11 @@ class FrameResampler(Engine):
         if found is not None:
             return found
         fill = self._fill_for(channels, dtype)
-        if dtype == np.uint8 and self.interpolation == "linear":
+        if dtype == np.uint8 and self.interpolation == "linear" and channels == 1:
+            # grey 8-bit linear: the fixed-point kernel (one byte per tap, integer weights)
+            # beats remap_taps's float lanes there (PoCL, 1080p, CPU time: 0.9x cv2.remap
+            # against 1.2x); with 3 or 4 channels remap_taps is the faster (RGB 0.75x
+            # against 1.1x)
             kernel = self.kernel("remap.cl", "remap_u8_linear", CHANNELS=channels,
                                  WEIGHT_BITS=WEIGHT_BITS, PIX_PER_WI=PIX_PER_WI_U8)
             found = (kernel, self._packed_map(), cltypes.make_int4(*(int(round(v)) for v in fill)),
@@ -146,7 +166,9 @@ class FrameResampler(Engine):
             kernel = self.kernel("remap.cl", name, CHANNELS=channels,
                                  PIXEL_T=_PIXEL_TYPES[dtype], IS_FLOAT=int(dtype == np.float32),
                                  INTERP=_INTERP_CODE[self.interpolation], PIX_PER_WI=per_item)
-            found = (kernel, (self.distortion_map.buffer,), cltypes.make_float4(*fill), per_item)
+            bufs = (self.distortion_map.buffer,) + (
+                self._packed_taps(channels) if name == "remap_taps" else ())
+            found = (kernel, bufs, cltypes.make_float4(*fill), per_item)
         self._remap_setup[key] = found
         return found
 

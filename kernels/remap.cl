@@ -2,8 +2,8 @@
  *
  * Taps outside the source frame, and every tap of an invalid (NaN) map entry, take the fill
  * value (constant border, like OpenCV's BORDER_CONSTANT): a source point at x = -0.3 blends
- * 70 % of pixel 0 with 30 % fill. Tap handling has no branch per tap: the 8-bit linear path
- * folds the border into its packed weights, the others clamp indices and mask weights (and
+ * 70 % of pixel 0 with 30 % fill. Tap handling has no branch per tap: the grey 8-bit linear
+ * path folds the border into its packed weights, the others clamp indices and mask weights (and
  * remap_taps skips both, with one branch per pixel, where the footprint is inside).
  *
  * Needs (build options, with defaults):
@@ -14,15 +14,17 @@
  *   WEIGHT_BITS  fixed-point bits of the 8-bit linear weights         (default 15)
  *   PIX_PER_WI consecutive output pixels per work-item               (default 1)
  * Kernels:
- *   pack_map         the fixed-point map of the 8-bit linear path, from the float map
- *   remap_u8_linear  8-bit linear fast path on that map: integer weights in 2^-WEIGHT_BITS
+ *   pack_map         the fixed-point map of the grey 8-bit linear path, from the float map
+ *   remap_u8_linear  grey 8-bit linear path on that map: integer weights in 2^-WEIGHT_BITS
  *                    units computed from the float map's exact fractions
  *   remap_generic    any PIXEL_T, any INTERP, on the float map, float32 arithmetic (the
  *                    nearest path; kept as the plain form of the resampling rule)
- *   remap_taps       any PIXEL_T, INTERP 1 or 2, on the float map, float32 arithmetic: the
- *                    linear and cubic paths, one output pixel per work-item, channels in the
- *                    lanes of a float4 and, for footprints wholly inside the frame, no clamp
- *                    and no mask
+ *   pack_taps        per output pixel, once per map: the element offset of its footprint
+ *                    (or -1 where the footprint is not inside) and its exact fractions
+ *   remap_taps       any PIXEL_T, INTERP 1 or 2, float32 arithmetic: the linear and cubic
+ *                    paths (but grey 8-bit linear), one output pixel per work-item, channels
+ *                    in vector lanes; footprints wholly inside the frame read pack_taps's
+ *                    offset and fractions (no clamp, no mask), the others the float map
  * Convention: pixel (0, 0) is the centre of the top-left pixel; rows are contiguous, row
  * stride = w * CHANNELS elements.
  */
@@ -226,17 +228,31 @@ __kernel void remap_generic(__global const PIXEL_T *src, const int w_src, const 
 
 
 /* ---- remap_taps: linear and cubic, channels in vector lanes ----
- * Per output pixel: the float map's point (x, y), its integer part and exact float32
- * fraction; a footprint of TAPS x TAPS taps from (bx, by) = (floor(x), floor(y)) - (TAPS/2 - 1).
- * When the footprint lies inside the frame (the common case) each tap is one unaligned vector
- * load of all channels (for 3 channels a 4-element load from the element before the tap, so
- * that it never reads past the frame; the footprint at (0, 0) takes the other branch), with no
- * clamps; otherwise taps outside weigh zero, their indices clamped, and the missing weight
- * goes to the fill: sum_t w_t p_t + (1 - sum_t w_t) fill. On PoCL the vector types keep the
- * work-group loop scalar (one pixel after the other, channels in SIMD lanes); widened across
- * work-items instead (a scalar kernel), its per-channel gathers ran slower (measured, CPU
- * time per 1080p frame). */
+ * Per output pixel: the float map's point (x, y), its integer part and float32 fraction
+ * (exact for x >= 0); a footprint of TAPS x TAPS taps from (bx, by) = (floor(x), floor(y)) -
+ * (TAPS/2 - 1). A point outside [-8, n + 8] (NaN and infinities included) is moved to that
+ * bound: all its taps are then outside and it takes the fill. pack_taps stores, once per map,
+ * the footprint's element offset where it lies inside the frame (the common case) and the
+ * fractions; there remap_taps reads those (no floor, no clamp, no test but off >= 0) and loads
+ * each row of taps in unaligned vector loads of all channels (FAST_SUM). Elsewhere it works
+ * from the float map: taps outside weigh zero, their indices clamped, and the missing weight
+ * goes to the fill: sum_t w_t p_t + (1 - sum_t w_t) fill. The loop is latency-bound on PoCL
+ * (one pixel after the other, channels in SIMD lanes): fewer instructions per pixel let more
+ * pixels overlap. Widened across work-items instead (a scalar kernel, 16 lanes), its
+ * per-channel gathers ran 3-5x slower (measured, CPU time per 1080p frame). floor and rint go
+ * through FLOORF / RINTF: PoCL's library versions are software sequences with branches, the
+ * compiler's builtins one instruction each (objdump of PoCL's kernel cache). */
 #if INTERP == 1 || INTERP == 2
+#if defined(__has_builtin)
+#if __has_builtin(__builtin_floorf) && __has_builtin(__builtin_rintf)
+#define FLOORF(v) __builtin_floorf(v)
+#define RINTF(v) __builtin_rintf(v)
+#endif
+#endif
+#ifndef FLOORF
+#define FLOORF(v) floor(v)
+#define RINTF(v) rint(v)
+#endif
 #define CAT_(a, b) a##b
 #define CAT(a, b) CAT_(a, b)
 #define PIXEL_MAXF ((float)(PIXEL_T)(-1))
@@ -244,9 +260,18 @@ __kernel void remap_generic(__global const PIXEL_T *src, const int w_src, const 
 #define TO_PIXEL(v) (v)
 #define TO_PIXEL4(v) (v)
 #else
-/* round half to even (rint), saturate: convert_T_sat_rte without its per-lane branches */
-#define TO_PIXEL(v) ((PIXEL_T)(int)rint((v) < 0.0f ? 0.0f : ((v) > PIXEL_MAXF ? PIXEL_MAXF : (v))))
-#define TO_PIXEL4(v) CAT(convert_, CAT(PIXEL_T, 4))(convert_int4(rint(fmin(fmax((v), 0.0f), PIXEL_MAXF))))
+/* saturate, round half to even: (int)RINTF is exact on [0, PIXEL_MAXF]; the 4-lane form adds
+ * 1.5 * 2^23 (float32's unit step there is 1: the addition rounds to an integer, half to even)
+ * and reads the integer back from the bits */
+#define SAT_(v) ((v) < 0.0f ? 0.0f : ((v) > PIXEL_MAXF ? PIXEL_MAXF : (v)))
+#define TO_PIXEL(v) ((PIXEL_T)(int)RINTF(SAT_(v)))
+inline CAT(PIXEL_T, 4) to_pixel4(float4 v)
+{
+    v = v < 0.0f ? (float4)(0.0f) : v;
+    v = v > PIXEL_MAXF ? (float4)(PIXEL_MAXF) : v;
+    return CAT(convert_, CAT(PIXEL_T, 4))(as_int4(v + 12582912.0f) - 0x4B400000);
+}
+#define TO_PIXEL4(v) to_pixel4(v)
 #endif
 #if CHANNELS == 1
 #define TAP_T float
@@ -256,16 +281,21 @@ __kernel void remap_generic(__global const PIXEL_T *src, const int w_src, const 
 #define STORE_PIXEL(v, o) (dst[o] = TO_PIXEL(v))
 #elif CHANNELS == 3
 #define TAP_T float4
-#define TAP_IN(p) convert_float4(vload4(0, (p) - 1).yzwx)
 #define TAP_CL(p) convert_float4((CAT(PIXEL_T, 4))(vload3(0, (p)), 0))
 #define FILL_OF(f) (f)
 #define STORE_PIXEL(v, o) vstore3(TO_PIXEL4(v).xyz, 0, dst + (o))
 #else
 #define TAP_T float4
-#define TAP_IN(p) convert_float4(vload4(0, (p)))
-#define TAP_CL(p) TAP_IN(p)
+#define TAP_CL(p) convert_float4(vload4(0, (p)))
 #define FILL_OF(f) (f)
 #define STORE_PIXEL(v, o) vstore4(TO_PIXEL4(v), 0, dst + (o))
+#endif
+/* the 8-element loads of 3 channels (FAST_SUM) read two elements past a footprint row's last
+ * tap: the footprint that ends at the frame's last element takes the clamped branch */
+#if CHANNELS == 3
+#define BEFORE_END(bx, by) ((bx) < w_src - TAPS || (by) < h_src - TAPS)
+#else
+#define BEFORE_END(bx, by) 1
 #endif
 
 #if INTERP == 2
@@ -282,6 +312,48 @@ __kernel void remap_generic(__global const PIXEL_T *src, const int w_src, const 
 #define ROW_SUM(LD, p, X) (wx0 * LD((p) + X(0)) + wx1 * LD((p) + X(1)))
 #define FOOT_SUM(LD, P, X) (wy0 * ROW_SUM(LD, P(0), X) + wy1 * ROW_SUM(LD, P(1), X))
 #endif
+/* the fast branch's sum: for 3 and 4 channels the two taps of a footprint row come in one
+ * 8-element load (for 3 channels its last 2 elements lie past the taps), the rows weighted
+ * on 8 lanes, then the first tap's lanes times wx0 plus the second's times wx1; for 1 channel
+ * tap by tap */
+#if CHANNELS >= 3
+/* a load through a type of alignment 1 is one instruction under clang (PoCL), where PoCL's
+ * vload4 of bytes was two 2-byte loads and a shuffle (objdump of its kernel cache) */
+#if defined(__clang__)
+#define IS_BYTE_uchar 1
+#if CAT(IS_BYTE_, PIXEL_T)            /* PIXEL_T is uchar (IS_BYTE_ushort, IS_BYTE_float: 0) */
+typedef ulong __attribute__((aligned(1))) pixel8_unaligned;
+#define LOAD8(p) as_uchar8(*(__global const pixel8_unaligned *)(p))
+#else
+typedef CAT(PIXEL_T, 8) __attribute__((aligned(1))) pixel8_unaligned;
+#define LOAD8(p) (*(__global const pixel8_unaligned *)(p))
+#endif
+#else
+#define LOAD8(p) vload8(0, (p))
+#endif
+#define PAIR(p) convert_float8(LOAD8(p))
+/* the second tap of a pair: lanes 3-6 (3 channels) or 4-7 (4 channels) */
+#if CHANNELS == 3
+#define SECOND(a) ((a).s3456)
+#else
+#define SECOND(a) ((a).hi)
+#endif
+#define PAIR_SUM(a, wa, wb) ((wa) * (a).lo + (wb) * SECOND(a))
+#if TAPS == 2
+#define FAST_SUM(q) pair_sum(wy0 * PAIR(q) + wy1 * PAIR((q) + stride), wx0, wx1)
+#else
+#define COL_SUM(p) (wy0 * PAIR(p) + wy1 * PAIR((p) + stride) + wy2 * PAIR((p) + 2 * stride) \
+                    + wy3 * PAIR((p) + 3 * stride))
+#define FAST_SUM(q) (pair_sum(COL_SUM(q), wx0, wx1) + pair_sum(COL_SUM((q) + 2 * CHANNELS), \
+                                                              wx2, wx3))
+#endif
+inline float4 pair_sum(const float8 a, const float wa, const float wb)
+{
+    return PAIR_SUM(a, wa, wb);
+}
+#else
+#define FAST_SUM(q) FOOT_SUM(TAP_IN, P_IN, X_IN)
+#endif
 /* tap k of the footprint: inside, offsets from its top-left q; at the border, clamped */
 #define X_IN(k) ((k) * CHANNELS)
 #define P_IN(k) (q + (k) * stride)
@@ -292,31 +364,67 @@ __kernel void remap_generic(__global const PIXEL_T *src, const int w_src, const 
     const int c##k = clamp((b) + (k), 0, (n) - 1) * (unit); \
     w##k = ((uint)((b) + (k)) < (uint)(n)) ? w##k : 0.0f
 
+/* The footprint of source point (sx, sy): its top-left tap (*bx, *by) and exact fraction
+ * (*tx, *ty); returns whether it lies inside the frame (the fast branch). A point outside
+ * [-8, n + 8] (NaN and infinities included) is moved to that bound first. */
+inline int footprint(float sx, float sy, const int w_src, const int h_src, int *bx, int *by,
+                     float *tx, float *ty)
+{
+    const float lo = -8.0f, hix = (float)(w_src + 8), hiy = (float)(h_src + 8);
+    sx = sx >= lo ? (sx <= hix ? sx : hix) : lo;                  /* NaN -> lo */
+    sy = sy >= lo ? (sy <= hiy ? sy : hiy) : lo;
+    const float flx = FLOORF(sx), fly = FLOORF(sy);
+    *tx = sx - flx;                 /* exact in float32 for sx >= 0 (every inside footprint) */
+    *ty = sy - fly;
+    *bx = (int)flx - (TAPS / 2 - 1);
+    *by = (int)fly - (TAPS / 2 - 1);
+    return (uint)*bx <= (uint)(w_src - TAPS) && (uint)*by <= (uint)(h_src - TAPS)
+           && BEFORE_END(*bx, *by);
+}
+
+/* pack_taps: once per map, what remap_taps's fast branch reads per output pixel: off[i], the
+ * element offset (by * w_src + bx) * CHANNELS of the footprint's top-left tap, or -1 where
+ * the footprint is not inside (remap_taps then works from the float map); frac[2i], frac[2i+1]
+ * the exact fractions (tx, ty). */
+__kernel void pack_taps(__global const float *map, __global int *off, __global float *frac,
+                        const int n, const int w_src, const int h_src)
+{
+    const int i = get_global_id(0);
+    if (i >= n)
+        return;
+    int bx, by;
+    float tx, ty;
+    const int inside = footprint(map[2 * i], map[2 * i + 1], w_src, h_src, &bx, &by, &tx, &ty);
+    off[i] = inside ? (by * w_src + bx) * CHANNELS : -1;
+    frac[2 * i] = tx;
+    frac[2 * i + 1] = ty;
+}
+
+/* remap_taps: off, frac from pack_taps on this map and CHANNELS; map the float map. */
 __kernel void remap_taps(__global const PIXEL_T *src, const int w_src, const int h_src,
-                         __global const float *map, __global PIXEL_T *dst,
+                         __global const float *map, __global const int *off,
+                         __global const float *frac, __global PIXEL_T *dst,
                          const int w_out, const int h_out, const float4 fill)
 {
     /* the last work-item of a row may redo the row's last pixel: same value, no branch */
     const int x = min((int)get_global_id(0), w_out - 1);
     const int i = (int)get_global_id(1) * w_out + x;
-    float sx = map[2 * i], sy = map[2 * i + 1];
-    const int bad = !(sx - sx == 0.0f && sy - sy == 0.0f);       /* NaN or infinite */
-    const float lox = -8.0f, hix = (float)(w_src + 8), hiy = (float)(h_src + 8);
-    sx = bad ? lox : (sx < lox ? lox : (sx > hix ? hix : sx));
-    sy = bad ? lox : (sy < lox ? lox : (sy > hiy ? hiy : sy));
-    const float flx = floor(sx), fly = floor(sy);
-    const float tx = sx - flx, ty = sy - fly;       /* exact in float32 */
-    const int fx = (int)flx, fy = (int)fly;
-    float wx0, wx1, wx2, wx3, wy0, wy1, wy2, wy3;
-    TAP_WEIGHTS(tx, wx);
-    TAP_WEIGHTS(ty, wy);
-    const int bx = fx - (TAPS / 2 - 1), by = fy - (TAPS / 2 - 1);
     const int stride = w_src * CHANNELS;
-    if (bx >= 0 && by >= 0 && (bx | by) != 0 && bx <= w_src - TAPS && by <= h_src - TAPS) {
-        __global const PIXEL_T *q = src + by * stride + bx * CHANNELS;
-        STORE_PIXEL(FOOT_SUM(TAP_IN, P_IN, X_IN), i * CHANNELS);
+    const int o = off[i];
+    float wx0, wx1, wx2, wx3, wy0, wy1, wy2, wy3;
+    if (o >= 0) {
+        const float tx = frac[2 * i], ty = frac[2 * i + 1];
+        TAP_WEIGHTS(tx, wx);
+        TAP_WEIGHTS(ty, wy);
+        __global const PIXEL_T *q = src + o;
+        STORE_PIXEL(FAST_SUM(q), i * CHANNELS);
         return;
     }
+    int bx, by;
+    float tx, ty;
+    footprint(map[2 * i], map[2 * i + 1], w_src, h_src, &bx, &by, &tx, &ty);
+    TAP_WEIGHTS(tx, wx);
+    TAP_WEIGHTS(ty, wy);
     CLAMP_TAP(0, bx, w_src, wx, cx, CHANNELS);
     CLAMP_TAP(1, bx, w_src, wx, cx, CHANNELS);
     CLAMP_TAP(0, by, h_src, wy, ry, stride);
@@ -329,7 +437,6 @@ __kernel void remap_taps(__global const PIXEL_T *src, const int w_src, const int
 #endif
     const float wsum = (wx0 + wx1 + wx2 + wx3) * (wy0 + wy1 + wy2 + wy3);
     const TAP_T fv = FILL_OF(fill);
-    const TAP_T v = bad ? fv : FOOT_SUM(TAP_CL, P_CL, X_CL) + (1.0f - wsum) * fv;
-    STORE_PIXEL(v, i * CHANNELS);
+    STORE_PIXEL(FOOT_SUM(TAP_CL, P_CL, X_CL) + (1.0f - wsum) * fv, i * CHANNELS);
 }
 #endif
