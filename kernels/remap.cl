@@ -33,6 +33,9 @@
 #ifndef CHANNELS
 #define CHANNELS 1
 #endif
+#if CHANNELS != 1 && CHANNELS != 3 && CHANNELS != 4
+#error "remap.cl: CHANNELS must be 1, 3 or 4"
+#endif
 #ifndef PIXEL_T
 #define PIXEL_T uchar
 #endif

@@ -1,4 +1,6 @@
 """The OpenCL layer: device choice, include inlining, program cache, build errors."""
+import hashlib
+
 import pyopencl as cl
 import pytest
 
@@ -67,13 +69,13 @@ def test_programs_are_kept_on_disk_across_processes(tmp_path, monkeypatch):
     _, ctx = default_context()
     monkeypatch.setenv("GPUDIST_KERNEL_CACHE", str(tmp_path))
     monkeypatch.setattr(program, "_cache", {})          # as in a new process
-    first = build_program(ctx, "remap.cl", {"CHANNELS": 2})
+    first = build_program(ctx, "remap.cl", {"CHANNELS": 3})
     assert len(_kept(tmp_path)) == 1 and _kept(tmp_path)[0].endswith(".bin")
     monkeypatch.setattr(program, "_cache", {})
     loads = []
     real_load = binaries.load
     monkeypatch.setattr(binaries, "load", lambda *a: loads.append(real_load(*a)) or loads[-1])
-    again = build_program(ctx, "remap.cl", {"CHANNELS": 2})
+    again = build_program(ctx, "remap.cl", {"CHANNELS": 3})
     assert loads and loads[0] is again and again is not first
     assert isinstance(again.pack_map, cl.Kernel)
     assert len(_kept(tmp_path)) == 1                    # no temporary left beside it
@@ -84,12 +86,17 @@ def test_a_corrupt_kept_binary_is_rebuilt_from_source(tmp_path, monkeypatch):
     _, ctx = default_context()
     monkeypatch.setenv("GPUDIST_KERNEL_CACHE", str(tmp_path))
     monkeypatch.setattr(program, "_cache", {})
-    build_program(ctx, "remap.cl", {"CHANNELS": 2})
+    build_program(ctx, "remap.cl", {"CHANNELS": 3})
     (kept,) = tmp_path.rglob("*.bin")
-    kept.write_bytes(b"not a binary")
-    monkeypatch.setattr(program, "_cache", {})
-    assert isinstance(build_program(ctx, "remap.cl", {"CHANNELS": 2}).pack_map, cl.Kernel)
-    assert kept.read_bytes() != b"not a binary"         # replaced by the rebuilt one
+    good = kept.read_bytes()
+    assert hashlib.sha256(good[32:]).digest() == good[:32]
+    junk = b"not a binary"
+    # damaged (its digest fails: never handed to the driver), then refused by the driver
+    for damaged in (good[:-1], hashlib.sha256(junk).digest() + junk):
+        kept.write_bytes(damaged)
+        monkeypatch.setattr(program, "_cache", {})
+        assert isinstance(build_program(ctx, "remap.cl", {"CHANNELS": 3}).pack_map, cl.Kernel)
+        assert kept.read_bytes() == good                # replaced by the rebuilt one
 
 
 def test_kernel_cache_off_keeps_nothing(tmp_path, monkeypatch):
@@ -99,7 +106,7 @@ def test_kernel_cache_off_keeps_nothing(tmp_path, monkeypatch):
     monkeypatch.setenv("XDG_CACHE_HOME", str(tmp_path))
     monkeypatch.setattr(program, "_cache", {})
     assert binaries.cache_dir() is None
-    assert isinstance(build_program(ctx, "remap.cl", {"CHANNELS": 2}).pack_map, cl.Kernel)
+    assert isinstance(build_program(ctx, "remap.cl", {"CHANNELS": 3}).pack_map, cl.Kernel)
     assert _kept(tmp_path) == []
     monkeypatch.delenv("GPUDIST_KERNEL_CACHE")
     assert binaries.cache_dir() == tmp_path / "gpudist" / "kernels"

@@ -3,7 +3,8 @@ the device binary instead of compiling (PoCL's own cached source build costs 0.1
 
 One file per (device, driver, source, options), written atomically (:mod:`gpudist._atomic`), so
 that processes sharing the folder need no lock (a process killed mid-write leaves no partial
-file, and none waits on another). ``$GPUDIST_KERNEL_CACHE`` names the folder, or ``off``;
+file, and none waits on another); each file carries the binary's SHA-256, and one that does
+not match is never given to the driver. ``$GPUDIST_KERNEL_CACHE`` names the folder, or ``off``;
 default: ``$XDG_CACHE_HOME/gpudist/kernels`` (``~/.cache`` without it).
 """
 import hashlib
@@ -15,6 +16,8 @@ import pyopencl as cl
 from .. import _atomic
 
 _OFF = ("off", "0", "false", "no")
+#: each file starts with the SHA-256 of the binary after it
+_DIGEST = 32
 
 
 def cache_dir():
@@ -47,8 +50,12 @@ def load(context, source, options):
     if path is None:
         return None
     try:
-        binary = path.read_bytes()
+        kept = path.read_bytes()
     except OSError:
+        return None
+    binary = kept[_DIGEST:]
+    if hashlib.sha256(binary).digest() != kept[:_DIGEST]:   # damaged: never given to a driver
+        path.unlink(missing_ok=True)
         return None
     try:
         return cl.Program(context, context.devices, [binary]).build(options=options)
@@ -70,7 +77,7 @@ def store(context, source, options, program):
         path.parent.mkdir(parents=True, exist_ok=True)
         tmp = _atomic.temp_beside(path)
         try:
-            tmp.write_bytes(binary)
+            tmp.write_bytes(hashlib.sha256(binary).digest() + binary)
             _atomic.commit(tmp, path)
         finally:
             _atomic.discard(tmp)
