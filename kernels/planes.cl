@@ -25,11 +25,14 @@
  *              frames narrower than the grid); 0: they write padding    (default 0)
  *   WIDE_TAPS  1: fetch the two horizontal taps of a row with one 32/64-bit load (CPU devices,
  *              where an unaligned load is legal: PoCL then emits vector gathers)  (default 0)
+ *   BLOCK      16: output pixels per work-item of remap_plane_block (fixed: the vector width)
  * Kernels:
  *   pack_plane_map     fixed-point map addressing a padded plane (for remap_plane)
  *   pad_plane_map      float map in padded-plane coordinates, clamped (for remap_plane_cubic)
  *   remap_plane        nearest / linear on the packed map, integer arithmetic; exact: the
  *                      bilinear blend of the four taps in 2^-2*FRAC_BITS units, rounded half up
+ *   remap_plane_block  the same values, BLOCK (16) consecutive output pixels of a row per
+ *                      work-item (CHANNELS 1, CPU devices: see its comment)
  *   remap_plane_cubic  Keys cubic (a = -0.5) on the padded float map, float32 arithmetic,
  *                      rounded half up
  * Convention: pixel (0, 0) is the centre of the top-left pixel of a plane; a plane's rows are
@@ -218,6 +221,94 @@ __kernel void remap_plane(__global const PIXEL_T *src0, __global const PIXEL_T *
     BLEND_PLANE(src0, dst0)
 #if NPLANES == 2
     BLEND_PLANE(src1, dst1)
+#endif
+}
+
+/* remap_plane_block: remap_plane's values (CHANNELS 1, linear or nearest), 16 consecutive
+ * output pixels of a row per work-item, for CPU devices. PoCL vectorises remap_plane across
+ * work-items, fetching the taps with vector gathers (vpgatherdd), which cost several times
+ * as much as scalar loads on the Xeons measured (issue 14: 12-15 ms per 1080p luma plane
+ * against 8 ms here). Here the sixteen map entries are vector loads, each pixel's two
+ * horizontal taps of a row one scalar (unaligned) load inserted into a vector, the blend
+ * vector integer arithmetic (explicit vectors: PoCL leaves the work-item loop scalar), the
+ * result one unaligned vector store. */
+#define BLOCK 16
+#if PIXEL_BITS == 16
+#define PAIR_T uint                      /* the two horizontal taps of a row */
+#define PAIRS_T uint16
+#define BLEND_T long16                   /* 16 + 2 FRAC_BITS bits plus sign */
+#define CONVERT_BLEND convert_long16
+#define OUT_T ushort16
+#define CONVERT_OUT convert_ushort16
+#else
+#define PAIR_T ushort
+#define PAIRS_T ushort16
+#define BLEND_T int16
+#define CONVERT_BLEND convert_int16
+#define OUT_T uchar16
+#define CONVERT_OUT convert_uchar16
+#endif
+typedef OUT_T __attribute__((aligned(PIXEL_BITS / 8))) out_unaligned_t;
+typedef __global const PAIR_T *pair_ptr;
+
+#define PAIR(src, o) (*(pair_ptr)((src) + (o)))
+#define PAIRS(src, o) (PAIRS_T)(PAIR(src, o.s0), PAIR(src, o.s1), PAIR(src, o.s2), \
+    PAIR(src, o.s3), PAIR(src, o.s4), PAIR(src, o.s5), PAIR(src, o.s6), PAIR(src, o.s7), \
+    PAIR(src, o.s8), PAIR(src, o.s9), PAIR(src, o.sa), PAIR(src, o.sb), PAIR(src, o.sc), \
+    PAIR(src, o.sd), PAIR(src, o.se), PAIR(src, o.sf))
+
+/* blend() of 16 pixels: rows r0 (taps a b) and r1 (c d) of each pixel's 2 x 2 taps */
+inline OUT_T blend16(const PAIRS_T r0, const PAIRS_T r1, const int16 fx, const int16 fy)
+{
+    const PAIRS_T mask = (PAIRS_T)PIXEL_MASK;
+    const int16 a = convert_int16(r0 & mask), b = convert_int16(r0 >> PIXEL_BITS);
+    const int16 c = convert_int16(r1 & mask), d = convert_int16(r1 >> PIXEL_BITS);
+    const BLEND_T top = CONVERT_BLEND(a * ONE + (b - a) * fx);
+    const BLEND_T bot = CONVERT_BLEND(c * ONE + (d - c) * fx);
+    return CONVERT_OUT((top * ONE + (bot - top) * CONVERT_BLEND(fy) + HALF) >> SHIFT);
+}
+
+/* Write the 16 pixels v at dst[i..i+15]; with GUARD only those left of the row's end
+ * (x < w_out) where the block runs past the line (dst_stride elements). */
+inline void store16(__global PIXEL_T *dst, const int i, const OUT_T v, const int x,
+                    const int dst_stride, const int w_out)
+{
+#if GUARD
+    if (x + BLOCK > dst_stride) {
+        PIXEL_T lanes[BLOCK];
+        vstore16(v, 0, lanes);
+        for (int k = 0; k < min(BLOCK, w_out - x); ++k)
+            dst[i + k] = lanes[k];
+        return;
+    }
+#endif
+    *((__global out_unaligned_t *)(dst + i)) = v;
+}
+
+/* Arguments as remap_plane; the rows of `map` (map_stride entries) and, without GUARD, of
+ * the output planes hold whole blocks.
+ * Global size: (grid width / BLOCK, grid height), multiples of the work-group size. */
+__kernel void remap_plane_block(__global const PIXEL_T *src0, __global const PIXEL_T *src1,
+                                const int stride, __global const int2 *map,
+                                __global PIXEL_T *dst0, __global PIXEL_T *dst1,
+                                const int dst_stride, const int map_stride, const int w_out,
+                                const int h_out)
+{
+    const int x = get_global_id(0) * BLOCK, y = get_global_id(1);
+#if GUARD
+    if (x >= w_out || y >= h_out)
+        return;
+#endif
+    __global const int *m = (__global const int *)(map + y * map_stride + x);
+    const int16 lo = vload16(0, m), hi = vload16(1, m);
+    const int16 o = (int16)(lo.even, hi.even), packed = (int16)(lo.odd, hi.odd);
+    const int16 fx = packed & 0xffff, fy = packed >> 16;
+    const int i = y * dst_stride + x;
+    store16(dst0, i, blend16(PAIRS(src0, o), PAIRS(src0 + stride, o), fx, fy), x, dst_stride,
+            w_out);
+#if NPLANES == 2
+    store16(dst1, i, blend16(PAIRS(src1, o), PAIRS(src1 + stride, o), fx, fy), x, dst_stride,
+            w_out);
 #endif
 }
 

@@ -20,6 +20,10 @@ PAD = 4
 #: work-group of the plane kernels; output grids are padded to whole groups
 LOCAL = (64, 4)
 FRAC_BITS = 10
+#: output pixels per work-item of remap_plane_block (kernels/planes.cl BLOCK), and its
+#: work-group: 4 blocks of 4 rows, the same (64, 4) pixels as LOCAL, so one grid serves both
+BLOCK = 16
+LOCAL_BLOCK = (LOCAL[0] // BLOCK, LOCAL[1])
 
 
 class _Geometry:
@@ -36,6 +40,7 @@ class _Geometry:
         self.map_float = None                            # float2 map of this plane size
         self.map_packed = None                           # packed or padded map for the kernel
         self.kernel = None
+        self.launch = (self.grid, LOCAL)                 # the kernel's global and local size
 
 
 class PlaneEngine(Engine):
@@ -182,8 +187,14 @@ class PlaneEngine(Engine):
         return self.kernel("planes.cl", name, **base)
 
     def _kernel_for(self, g, wide):
+        """g's resampling kernel; sets g.launch. On CPU devices single-channel planes take
+        remap_plane_block (sixteen pixels per work-item, no vector gathers), elsewhere one
+        pixel per work-item."""
         bits = 8 * self._dtype.itemsize
         name = "remap_plane_cubic" if self.interpolation == "cubic" else "remap_plane"
+        if wide and name == "remap_plane" and g.channels == 1:
+            name = "remap_plane_block"
+            g.launch = ((g.grid[0] // BLOCK, g.grid[1]), LOCAL_BLOCK)
         guard = int(self.zero_copy and tuple(g.grid) != tuple(g.out_size))
         return self._k(name, PIXEL_T="uchar" if bits == 8 else "ushort", PIXEL_BITS=bits,
                        CHANNELS=g.channels, NPLANES=g.nplanes, WIDE_TAPS=int(wide),
@@ -278,7 +289,7 @@ class PlaneEngine(Engine):
                 targets = dsts
                 dst_stride = g.grid[0]
             d1 = targets[1] if g.nplanes == 2 else targets[0]
-            run = g.kernel(q, g.grid, LOCAL, srcs[0], s1, stride, g.map_packed,
+            run = g.kernel(q, *g.launch, srcs[0], s1, stride, g.map_packed,
                            targets[0], d1, np.int32(dst_stride), np.int32(g.grid[0]),
                            np.int32(g.out_size[0]), np.int32(g.out_size[1]),
                            wait_for=g_ups + last_downs if two else None)
