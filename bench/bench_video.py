@@ -302,7 +302,10 @@ def main():
     mapy = np.where(np.isfinite(m[..., 1]), m[..., 1], -10).astype(np.float32)
     m16, m16f = cv2.convertMaps(mapx, mapy, cv2.CV_16SC2)
     runs, outs, summaries = workloads(args, ffmpeg, tmp, src, model, mpath, w, h, m16, m16f)
-    for name in ("gpudist.undistort_video (API)", "ffmpeg lenscorrection bilinear + x264",
+    # warm-up, and the outputs the check reads (the CLI's run also fills the on-disk caches
+    # of compiled programs, PoCL's and gpudist's, as any earlier run on the machine would)
+    for name in ("gpudist.undistort_video (API)", "gpudist undistort (CLI)",
+                 "ffmpeg lenscorrection bilinear + x264",
                  "OpenCV capture+remap+VideoWriter(mp4v)"):
         runs[name]()
     quality = check_outputs(av, ref, args, src, outs, m)

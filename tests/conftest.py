@@ -8,6 +8,17 @@ import pytest
 SHARED_DATA = Path(__file__).resolve().parents[1].parent / "shared" / "data"
 
 
+@pytest.fixture(scope="session", autouse=True)
+def _no_binary_cache():
+    """No on-disk program binaries in the suite (gpudist/cl/binaries.py): on a fresh machine
+    writing them compiles every kernel of each program once more (PoCL); test_cl_binaries.py
+    tests the cache in a folder of its own. Child processes inherit the setting."""
+    from gpudist.cl.binaries import ENV_DIR
+    with pytest.MonkeyPatch.context() as mp:
+        mp.setenv(ENV_DIR, "")
+        yield
+
+
 @pytest.fixture(scope="session")
 def device():
     """The DeviceInfo every engine in the suite uses (GPUDIST_DEVICE or the default)."""

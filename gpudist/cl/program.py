@@ -14,6 +14,7 @@ from pathlib import Path
 import pyopencl as cl
 
 from ..errors import KernelBuildError
+from . import binaries
 
 _INCLUDE = re.compile(r'^\s*#\s*include\s+"([^"]+)"\s*(//.*|/\*.*\*/\s*)?$')
 
@@ -72,7 +73,8 @@ _cache_lock = threading.Lock()
 
 def build_program(context, name, defines=None, extra_options=()):
     """Build kernel file ``name`` for ``context`` with ``-D`` ``defines``; cached in-process
-    per (context, source hash, options).
+    per (context, source hash, options), and across processes as binaries on disk
+    (:mod:`.binaries`).
 
     Raises
     ------
@@ -86,12 +88,15 @@ def build_program(context, name, defines=None, extra_options=()):
         program = _cache.get(key)
     if program is not None:
         return program
-    try:
-        program = cl.Program(context, source).build(options=options)
-    except cl.RuntimeError as exc:  # build failure: pyopencl puts the log in the message
-        log = str(exc)
-        raise KernelBuildError(f"building {name} with {' '.join(options)} failed",
-                               log=log, options=options) from exc
+    program = binaries.load(context, source, options)
+    if program is None:
+        try:
+            program = cl.Program(context, source).build(options=options)
+        except cl.RuntimeError as exc:  # build failure: pyopencl puts the log in the message
+            log = str(exc)
+            raise KernelBuildError(f"building {name} with {' '.join(options)} failed",
+                                   log=log, options=options) from exc
+        binaries.store(context, source, options, program)
     with _cache_lock:
         _cache[key] = program
     return program
