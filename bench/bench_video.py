@@ -3,7 +3,9 @@
 veryfast crf 23), FFmpeg's decode + encode and decode alone, and an OpenCV pipeline
 (VideoCapture + remap with a cached fixed-point map + VideoWriter); then the undistort stage
 alone (upload + kernels + download of yuv420p frames) in frames per second, against cv2.remap
-of the same three planes, and the per-stage profile of our pipeline.
+of the same three planes, and the per-stage profile of our pipeline. Each end-to-end run's
+CPU seconds (all threads and subprocesses) are printed beside its wall time: on a shared
+machine they move less with the other loads than the wall times do.
 
 Targets (issue 14): gpudist end to end at most 1.25x FFmpeg's decode + encode alone and at
 most 0.65x FFmpeg lenscorrection. Ours runs under its thread budget
@@ -16,6 +18,7 @@ Needs the ffmpeg binary (apt-get install -y ffmpeg). Usage:
 import argparse
 import json
 import os
+import resource
 import shutil
 import subprocess
 import sys
@@ -49,6 +52,14 @@ def parse_args():
                     help="an H.264 clip to use instead of the generated one (e.g. "
                     "../shared/data/video/cockatoo.mp4); its first --frames frames")
     return ap.parse_args()
+
+
+def byte_compile():
+    """Byte-compile the package the CLI runs import, in place (``__pycache__``, ignored by
+    git), as pip does when it installs one: a checkout run under PYTHONDONTWRITEBYTECODE would
+    compile every gpudist module again in each CLI process (0.1-0.2 s). A ``--baseline``
+    checkout is left as it is (nothing is written into it)."""
+    run([sys.executable, "-m", "compileall", "-q", str(ROOT / "gpudist")])
 
 
 def make_clip(args, ffmpeg, tmp, av):
@@ -169,11 +180,47 @@ def check_outputs(av, ref, args, src, outs, m):
     return quality
 
 
+def _cpu_seconds():
+    """User + system CPU seconds of this process and of the subprocesses it waited for."""
+    own, kids = resource.getrusage(resource.RUSAGE_SELF), \
+        resource.getrusage(resource.RUSAGE_CHILDREN)
+    return own.ru_utime + own.ru_stime + kids.ru_utime + kids.ru_stime
+
+
+def with_cpu(runs):
+    """``runs`` wrapped to record each call's CPU seconds (all threads, subprocesses
+    included: a figure that the other loads of a shared machine inflate less than the wall
+    time) and the 1-minute load average after it; returns (wrapped runs, {name: [s]},
+    {name: [load]})."""
+    cpu, load = {name: [] for name in runs}, {name: [] for name in runs}
+
+    def wrap(name, fn):
+        def call():
+            t0 = _cpu_seconds()
+            fn()
+            cpu[name].append(_cpu_seconds() - t0)
+            load[name].append(os.getloadavg()[0])
+        return call
+
+    return {name: wrap(name, fn) for name, fn in runs.items()}, cpu, load
+
+
+def cpu_report(cpu, load, floor_key):
+    """Print the median CPU seconds of each run and its ratio to the floor's."""
+    med = medians(cpu)
+    print("\nCPU seconds (user + sys, median; load average after the runs):")
+    for name, v in med.items():
+        print(f"  {name:<40s} {v:8.2f} s  {v / med[floor_key]:5.2f}x the floor's  "
+              f"(load {min(load[name]):.1f}-{max(load[name]):.1f})")
+    return med
+
+
 def end_to_end(args, runs, summaries, budget, w, h):
-    """The interleaved end-to-end runs: medians, ratios against the targets, our stages and
-    thread counts."""
+    """The interleaved end-to-end runs: medians, ratios against the targets, CPU seconds,
+    our stages and thread counts."""
     summaries.clear()
-    times = interleaved(runs, repeats=args.repeats, warmup=0)
+    timed, cpu, load = with_cpu(runs)
+    times = interleaved(timed, repeats=args.repeats, warmup=0)
     med = medians(times)
     report(f"end to end, {w}x{h} H.264, {args.frames} frames (median of {args.repeats}), ms",
            med, baseline="ffmpeg lenscorrection bilinear + x264")
@@ -209,7 +256,9 @@ def end_to_end(args, runs, summaries, budget, w, h):
     print(f"threads: gpudist {json.dumps(threads)} (budget for {budget.cores} cores, "
           f"{POCL}={os.environ.get(POCL)}); ffmpeg: its own choice (no -threads)")
 
+    cpu_med = cpu_report(cpu, load, "ffmpeg decode + x264 (no filter)")
     return {"end_to_end_ms": med, "end_to_end_all_ms": times, "ratios": ratios,
+            "cpu_seconds": cpu_med, "cpu_seconds_all": cpu, "load_average": load,
             "our_stage_seconds": stage_profile, "undistort_share": share, "threads": threads}
 
 
@@ -292,6 +341,7 @@ def main():
     from gpudist import reference as ref
 
     tmp = Path(tempfile.mkdtemp(prefix="gpudist-bench-video-"))
+    byte_compile()
     src, w, h = make_clip(args, ffmpeg, tmp, av)
     model = lens_model(gpudist, args, w, h)
     mpath = tmp / "model.json"
