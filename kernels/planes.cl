@@ -72,16 +72,38 @@
 #define SHIFT (2 * FRAC_BITS)
 #define HALF (1 << (SHIFT - 1))
 
-/* Map entry of grid cell (x, y); cells beyond the (w_out, h_out) map and non-finite entries
- * are bad (*bad = true). */
-inline float2 grid_entry(__global const float2 *map, const int x, const int y, const int w_out,
-                         const int h_out, bool *bad)
+/* Map entry of grid cell (x, y) as scalars *sx, *sy; returns false for cells beyond the
+ * (w_out, h_out) map and non-finite entries. (Scalar code: float2 library calls keep PoCL
+ * from vectorising the packing kernels, which then took 0.27 s per 1080p map.) */
+inline bool grid_entry(__global const float2 *map, const int x, const int y, const int w_out,
+                       const int h_out, float *sx, float *sy)
 {
-    const bool inside = x < w_out && y < h_out;
-    const float2 s = inside ? map[min(y, h_out - 1) * w_out + min(x, w_out - 1)]
-                            : (float2)(NAN, NAN);
-    *bad = !(isfinite(s.x) && isfinite(s.y));
-    return s;
+    __global const float *m = (__global const float *)map;
+    const int i = min(y, h_out - 1) * w_out + min(x, w_out - 1);
+    *sx = m[2 * i];
+    *sy = m[2 * i + 1];
+    return x < w_out && y < h_out && isfinite(*sx) && isfinite(*sy);
+}
+
+/* One axis of a packed entry: the top-left tap of source coordinate s (finite) on a plane of
+ * n pixels, and its fraction in 2^-FRAC_BITS px (*frac), from s rounded to that grid (to the
+ * nearest pixel with NEAREST): q = floor(s 2^FRAC_BITS + 1/2), tap q >> FRAC_BITS, fraction
+ * q mod 2^FRAC_BITS. Beyond [-1, n-1] both taps would be outside: parked on the border pixel
+ * (-1 or n), no fraction. */
+inline int axis_tap(float s, const int n, int *frac)
+{
+    s = fmin(fmax(s, -8.0f), (float)(n + 8));
+#if NEAREST
+    int t = (int)floor(s + 0.5f);
+    int f = 0;
+#else
+    const int q = (int)floor(s * (float)ONE + 0.5f);
+    int t = q >> FRAC_BITS;
+    int f = q & (ONE - 1);
+#endif
+    const bool out = t < -1 || t > n - 1;
+    *frac = out ? 0 : f;
+    return out ? ((t < 0) ? -1 : n) : t;
 }
 
 /* Packed map for remap_plane.
@@ -100,27 +122,15 @@ __kernel void pack_plane_map(__global const float2 *map, const int w_out, const 
     const int x = get_global_id(0), y = get_global_id(1);
     if (x >= w_grid || y >= h_grid)
         return;
-    bool bad;
-    float2 s = grid_entry(map, x, y, w_out, h_out, &bad);
-    s = bad ? (float2)(-1.0f, -1.0f) : clamp(s, -8.0f, (float)(w_src + h_src + 8));
-    const float scale = (float)ONE;
-#if NEAREST
-    float2 fl = floor(s + 0.5f);
-    int2 frac = (int2)(0, 0);
-#else
-    const float2 f = floor(s * scale + 0.5f) / scale;     /* rounded to the fixed-point grid */
-    float2 fl = floor(f);
-    int2 frac = convert_int2_rte((f - fl) * scale);
-#endif
-    int x0 = (int)fl.x, y0 = (int)fl.y;
-    /* beyond [-1, w-1] both taps would be outside: park on the border, no fraction */
-    const int outx = x0 < -1 || x0 > w_src - 1, outy = y0 < -1 || y0 > h_src - 1;
-    x0 = outx ? ((x0 < 0) ? -1 : w_src) : x0;
-    y0 = outy ? ((y0 < 0) ? -1 : h_src) : y0;
-    frac.x = outx ? 0 : frac.x;
-    frac.y = outy ? 0 : frac.y;
+    float sx, sy;
+    const bool good = grid_entry(map, x, y, w_out, h_out, &sx, &sy);
+    int fx, fy;
+    const int x0 = axis_tap(good ? sx : -1.0f, w_src, &fx);
+    const int y0 = axis_tap(good ? sy : -1.0f, h_src, &fy);
     const int off = ((y0 + PAD) * stride_px + (x0 + PAD)) * CHANNELS;
-    packed[y * w_grid + x] = (int2)(off, frac.x | (frac.y << 16));
+    __global int *out = (__global int *)packed + 2 * (y * w_grid + x);
+    out[0] = off;
+    out[1] = fx | (fy << 16);
 }
 
 /* Float map in padded-plane coordinates for remap_plane_cubic: (x + PAD, y + PAD) with (x, y)
@@ -133,11 +143,13 @@ __kernel void pad_plane_map(__global const float2 *map, const int w_out, const i
     const int x = get_global_id(0), y = get_global_id(1);
     if (x >= w_grid || y >= h_grid)
         return;
-    bool bad;
-    float2 s = grid_entry(map, x, y, w_out, h_out, &bad);
-    s = bad ? (float2)(-2.0f, -2.0f)
-            : clamp(s, (float2)(-2.0f, -2.0f), (float2)((float)(w_src + 1), (float)(h_src + 1)));
-    padded[y * w_grid + x] = s + (float)PAD;
+    float sx, sy;
+    const bool good = grid_entry(map, x, y, w_out, h_out, &sx, &sy);
+    sx = good ? fmin(fmax(sx, -2.0f), (float)(w_src + 1)) : -2.0f;
+    sy = good ? fmin(fmax(sy, -2.0f), (float)(h_src + 1)) : -2.0f;
+    __global float *out = (__global float *)padded + 2 * (y * w_grid + x);
+    out[0] = sx + (float)PAD;
+    out[1] = sy + (float)PAD;
 }
 
 #define PIXEL_MASK ((1u << PIXEL_BITS) - 1u)
