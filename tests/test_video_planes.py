@@ -247,3 +247,44 @@ def test_a_transfer_queue_gives_the_same_frames_in_order(zero_copy, rng):
         for pe, pg in zip(e, g):
             np.testing.assert_array_equal(pe, pg)
     assert any(not np.array_equal(a, b) for a, b in zip(expect[0], expect[1]))
+
+
+@pytest.mark.parametrize("fmt", ["yuv420p", "yuv420p10le"])
+def test_block_kernel_stops_at_the_end_of_short_lines(fmt, rng):
+    """remap_plane_block (16 pixels per work-item) writing in place into planes whose lines
+    are as long as the plane is wide (67 and 34, not whole blocks): the pixels of the last
+    block beyond a line's end are not written (the next line's first pixels, and after the
+    last line a canary, keep their values), and the plane equals its integer twin."""
+    from gpudist.video.planes import LOCAL_BLOCK
+    import pyopencl as cl
+    w, h = 67, 45
+    u = Undistorter(RadialModel((w / 2 + 1.3, h / 2 - 0.7), [1, 0, 3e-4]), (w, h),
+                    fill=(10, 200, 30), output="fit")
+    eng = PlaneEngine(u, fmt, zero_copy=False)
+    lay = layout(fmt)
+    frame, planes = _frame(lay, w, h, rng)
+    eng(frame)                                      # slot 0 now holds the frame's planes
+    srcs, _ = eng._slots[0]
+    dt = eng._dtype
+    bits = 8 * dt.itemsize
+    maps = eng.plane_maps()
+    k = 0
+    for g, (src, _) in zip(eng._geoms, eng._slots[0]):
+        kern = eng._k("remap_plane_block", PIXEL_T="uchar" if bits == 8 else "ushort",
+                      PIXEL_BITS=bits, CHANNELS=1, NPLANES=g.nplanes, WIDE_TAPS=1, GUARD=1)
+        ow, oh = g.out_size
+        canary = 77
+        host = [np.full(ow * oh + 32, canary, dt) for _ in range(g.nplanes)]
+        bufs = [cl.Buffer(eng.context, cl.mem_flags.READ_WRITE | cl.mem_flags.COPY_HOST_PTR,
+                          hostbuf=a) for a in host]
+        d1 = bufs[-1]
+        kern(eng.queue, (g.grid[0] // 16, g.grid[1]), LOCAL_BLOCK, src[0], src[-1],
+             np.int32(g.stride_px), g.map_packed, bufs[0], d1, np.int32(ow),
+             np.int32(g.grid[0]), np.int32(ow), np.int32(oh))
+        for a, b in zip(host, bufs):
+            cl.enqueue_copy(eng.queue, a, b)
+            assert np.all(a[ow * oh:] == canary)
+            p, pmap = maps[k]
+            twin = ref.remap_plane_fixed(planes[k], pmap, fill=eng.fills[k])
+            np.testing.assert_array_equal(a[:ow * oh].reshape(oh, ow), twin[..., 0])
+            k += 1
