@@ -25,14 +25,13 @@
  *              frames narrower than the grid); 0: they write padding    (default 0)
  *   WIDE_TAPS  1: fetch the two horizontal taps of a row with one 32/64-bit load (CPU devices,
  *              where an unaligned load is legal: PoCL then emits vector gathers)  (default 0)
- *   BLOCK      16: output pixels per work-item of remap_plane_block (fixed: the vector width)
  * Kernels:
  *   pack_plane_map     fixed-point map addressing a padded plane (for remap_plane)
  *   pad_plane_map      float map in padded-plane coordinates, clamped (for remap_plane_cubic)
  *   remap_plane        nearest / linear on the packed map, integer arithmetic; exact: the
  *                      bilinear blend of the four taps in 2^-2*FRAC_BITS units, rounded half up
- *   remap_plane_block  the same values, BLOCK (16) consecutive output pixels of a row per
- *                      work-item (CHANNELS 1, CPU devices: see its comment)
+ *   remap_plane_block  the same values, 16 consecutive output pixels of a row per work-item
+ *                      (CHANNELS 1; for CPU devices, unaligned loads: see its comment)
  *   remap_plane_cubic  Keys cubic (a = -0.5) on the padded float map, float32 arithmetic,
  *                      rounded half up
  * Convention: pixel (0, 0) is the centre of the top-left pixel of a plane; a plane's rows are
@@ -239,11 +238,11 @@ __kernel void remap_plane(__global const PIXEL_T *src0, __global const PIXEL_T *
 /* remap_plane_block: remap_plane's values (CHANNELS 1, linear or nearest), 16 consecutive
  * output pixels of a row per work-item, for CPU devices. PoCL vectorises remap_plane across
  * work-items, fetching the taps with vector gathers (vpgatherdd), which cost several times
- * as much as scalar loads on the Xeons measured (issue 14: 12-15 ms per 1080p luma plane
- * against 8 ms here). Here the sixteen map entries are vector loads, each pixel's two
- * horizontal taps of a row one scalar (unaligned) load inserted into a vector, the blend
- * vector integer arithmetic (explicit vectors: PoCL leaves the work-item loop scalar), the
- * result one unaligned vector store. */
+ * as much as scalar loads on the Xeon measured (issue 14: 14-18 ms of CPU per 1080p luma
+ * plane against 6-8 ms here, on a loaded 2-core machine). Here the sixteen map entries are
+ * vector loads, each pixel's two horizontal taps of a row one scalar (unaligned) load
+ * inserted into a vector, the blend vector integer arithmetic (explicit vectors: PoCL leaves
+ * the work-item loop scalar), the result one unaligned vector store. */
 #define BLOCK 16
 #if PIXEL_BITS == 16
 #define PAIR_T uint                      /* the two horizontal taps of a row */
