@@ -30,6 +30,8 @@
  *   pad_plane_map      float map in padded-plane coordinates, clamped (for remap_plane_cubic)
  *   remap_plane        nearest / linear on the packed map, integer arithmetic; exact: the
  *                      bilinear blend of the four taps in 2^-2*FRAC_BITS units, rounded half up
+ *   remap_plane_block  the same values, 16 consecutive output pixels of a row per work-item
+ *                      (CHANNELS 1; for CPU devices, unaligned loads: see its comment)
  *   remap_plane_cubic  Keys cubic (a = -0.5) on the padded float map, float32 arithmetic,
  *                      rounded half up
  * Convention: pixel (0, 0) is the centre of the top-left pixel of a plane; a plane's rows are
@@ -69,16 +71,38 @@
 #define SHIFT (2 * FRAC_BITS)
 #define HALF (1 << (SHIFT - 1))
 
-/* Map entry of grid cell (x, y); cells beyond the (w_out, h_out) map and non-finite entries
- * are bad (*bad = true). */
-inline float2 grid_entry(__global const float2 *map, const int x, const int y, const int w_out,
-                         const int h_out, bool *bad)
+/* Map entry of grid cell (x, y) as scalars *sx, *sy; returns false for cells beyond the
+ * (w_out, h_out) map and non-finite entries. (Scalar code: float2 library calls keep PoCL
+ * from vectorising the packing kernels, which then took 0.27 s per 1080p map.) */
+inline bool grid_entry(__global const float2 *map, const int x, const int y, const int w_out,
+                       const int h_out, float *sx, float *sy)
 {
-    const bool inside = x < w_out && y < h_out;
-    const float2 s = inside ? map[min(y, h_out - 1) * w_out + min(x, w_out - 1)]
-                            : (float2)(NAN, NAN);
-    *bad = !(isfinite(s.x) && isfinite(s.y));
-    return s;
+    __global const float *m = (__global const float *)map;
+    const int i = min(y, h_out - 1) * w_out + min(x, w_out - 1);
+    *sx = m[2 * i];
+    *sy = m[2 * i + 1];
+    return x < w_out && y < h_out && isfinite(*sx) && isfinite(*sy);
+}
+
+/* One axis of a packed entry: the top-left tap of source coordinate s (finite) on a plane of
+ * n pixels, and its fraction in 2^-FRAC_BITS px (*frac), from s rounded to that grid (to the
+ * nearest pixel with NEAREST): q = floor(s 2^FRAC_BITS + 1/2), tap q >> FRAC_BITS, fraction
+ * q mod 2^FRAC_BITS. Beyond [-1, n-1] both taps would be outside: parked on the border pixel
+ * (-1 or n), no fraction. */
+inline int axis_tap(float s, const int n, int *frac)
+{
+    s = fmin(fmax(s, -8.0f), (float)(n + 8));
+#if NEAREST
+    int t = (int)floor(s + 0.5f);
+    int f = 0;
+#else
+    const int q = (int)floor(s * (float)ONE + 0.5f);
+    int t = q >> FRAC_BITS;
+    int f = q & (ONE - 1);
+#endif
+    const bool out = t < -1 || t > n - 1;
+    *frac = out ? 0 : f;
+    return out ? ((t < 0) ? -1 : n) : t;
 }
 
 /* Packed map for remap_plane.
@@ -97,27 +121,15 @@ __kernel void pack_plane_map(__global const float2 *map, const int w_out, const 
     const int x = get_global_id(0), y = get_global_id(1);
     if (x >= w_grid || y >= h_grid)
         return;
-    bool bad;
-    float2 s = grid_entry(map, x, y, w_out, h_out, &bad);
-    s = bad ? (float2)(-1.0f, -1.0f) : clamp(s, -8.0f, (float)(w_src + h_src + 8));
-    const float scale = (float)ONE;
-#if NEAREST
-    float2 fl = floor(s + 0.5f);
-    int2 frac = (int2)(0, 0);
-#else
-    const float2 f = floor(s * scale + 0.5f) / scale;     /* rounded to the fixed-point grid */
-    float2 fl = floor(f);
-    int2 frac = convert_int2_rte((f - fl) * scale);
-#endif
-    int x0 = (int)fl.x, y0 = (int)fl.y;
-    /* beyond [-1, w-1] both taps would be outside: park on the border, no fraction */
-    const int outx = x0 < -1 || x0 > w_src - 1, outy = y0 < -1 || y0 > h_src - 1;
-    x0 = outx ? ((x0 < 0) ? -1 : w_src) : x0;
-    y0 = outy ? ((y0 < 0) ? -1 : h_src) : y0;
-    frac.x = outx ? 0 : frac.x;
-    frac.y = outy ? 0 : frac.y;
+    float sx, sy;
+    const bool good = grid_entry(map, x, y, w_out, h_out, &sx, &sy);
+    int fx, fy;
+    const int x0 = axis_tap(good ? sx : -1.0f, w_src, &fx);
+    const int y0 = axis_tap(good ? sy : -1.0f, h_src, &fy);
     const int off = ((y0 + PAD) * stride_px + (x0 + PAD)) * CHANNELS;
-    packed[y * w_grid + x] = (int2)(off, frac.x | (frac.y << 16));
+    __global int *out = (__global int *)packed + 2 * (y * w_grid + x);
+    out[0] = off;
+    out[1] = fx | (fy << 16);
 }
 
 /* Float map in padded-plane coordinates for remap_plane_cubic: (x + PAD, y + PAD) with (x, y)
@@ -130,11 +142,13 @@ __kernel void pad_plane_map(__global const float2 *map, const int w_out, const i
     const int x = get_global_id(0), y = get_global_id(1);
     if (x >= w_grid || y >= h_grid)
         return;
-    bool bad;
-    float2 s = grid_entry(map, x, y, w_out, h_out, &bad);
-    s = bad ? (float2)(-2.0f, -2.0f)
-            : clamp(s, (float2)(-2.0f, -2.0f), (float2)((float)(w_src + 1), (float)(h_src + 1)));
-    padded[y * w_grid + x] = s + (float)PAD;
+    float sx, sy;
+    const bool good = grid_entry(map, x, y, w_out, h_out, &sx, &sy);
+    sx = good ? fmin(fmax(sx, -2.0f), (float)(w_src + 1)) : -2.0f;
+    sy = good ? fmin(fmax(sy, -2.0f), (float)(h_src + 1)) : -2.0f;
+    __global float *out = (__global float *)padded + 2 * (y * w_grid + x);
+    out[0] = sx + (float)PAD;
+    out[1] = sy + (float)PAD;
 }
 
 #define PIXEL_MASK ((1u << PIXEL_BITS) - 1u)
@@ -218,6 +232,94 @@ __kernel void remap_plane(__global const PIXEL_T *src0, __global const PIXEL_T *
     BLEND_PLANE(src0, dst0)
 #if NPLANES == 2
     BLEND_PLANE(src1, dst1)
+#endif
+}
+
+/* remap_plane_block: remap_plane's values (CHANNELS 1, linear or nearest), 16 consecutive
+ * output pixels of a row per work-item, for CPU devices. PoCL vectorises remap_plane across
+ * work-items, fetching the taps with vector gathers (vpgatherdd), which cost several times
+ * as much as scalar loads on the Xeon measured (issue 14: 14-18 ms of CPU per 1080p luma
+ * plane against 6-8 ms here, on a loaded 2-core machine). Here the sixteen map entries are
+ * vector loads, each pixel's two horizontal taps of a row one scalar (unaligned) load
+ * inserted into a vector, the blend vector integer arithmetic (explicit vectors: PoCL leaves
+ * the work-item loop scalar), the result one unaligned vector store. */
+#define BLOCK 16
+#if PIXEL_BITS == 16
+#define PAIR_T uint                      /* the two horizontal taps of a row */
+#define PAIRS_T uint16
+#define BLEND_T long16                   /* 16 + 2 FRAC_BITS bits plus sign */
+#define CONVERT_BLEND convert_long16
+#define OUT_T ushort16
+#define CONVERT_OUT convert_ushort16
+#else
+#define PAIR_T ushort
+#define PAIRS_T ushort16
+#define BLEND_T int16
+#define CONVERT_BLEND convert_int16
+#define OUT_T uchar16
+#define CONVERT_OUT convert_uchar16
+#endif
+typedef OUT_T __attribute__((aligned(PIXEL_BITS / 8))) out_unaligned_t;
+typedef __global const PAIR_T *pair_ptr;
+
+#define PAIR(src, o) (*(pair_ptr)((src) + (o)))
+#define PAIRS(src, o) (PAIRS_T)(PAIR(src, o.s0), PAIR(src, o.s1), PAIR(src, o.s2), \
+    PAIR(src, o.s3), PAIR(src, o.s4), PAIR(src, o.s5), PAIR(src, o.s6), PAIR(src, o.s7), \
+    PAIR(src, o.s8), PAIR(src, o.s9), PAIR(src, o.sa), PAIR(src, o.sb), PAIR(src, o.sc), \
+    PAIR(src, o.sd), PAIR(src, o.se), PAIR(src, o.sf))
+
+/* blend() of 16 pixels: rows r0 (taps a b) and r1 (c d) of each pixel's 2 x 2 taps */
+inline OUT_T blend16(const PAIRS_T r0, const PAIRS_T r1, const int16 fx, const int16 fy)
+{
+    const PAIRS_T mask = (PAIRS_T)PIXEL_MASK;
+    const int16 a = convert_int16(r0 & mask), b = convert_int16(r0 >> PIXEL_BITS);
+    const int16 c = convert_int16(r1 & mask), d = convert_int16(r1 >> PIXEL_BITS);
+    const BLEND_T top = CONVERT_BLEND(a * ONE + (b - a) * fx);
+    const BLEND_T bot = CONVERT_BLEND(c * ONE + (d - c) * fx);
+    return CONVERT_OUT((top * ONE + (bot - top) * CONVERT_BLEND(fy) + HALF) >> SHIFT);
+}
+
+/* Write the 16 pixels v at dst[i..i+15]; with GUARD only those left of the row's end
+ * (x < w_out) where the block runs past the line (dst_stride elements). */
+inline void store16(__global PIXEL_T *dst, const int i, const OUT_T v, const int x,
+                    const int dst_stride, const int w_out)
+{
+#if GUARD
+    if (x + BLOCK > dst_stride) {
+        PIXEL_T lanes[BLOCK];
+        vstore16(v, 0, lanes);
+        for (int k = 0; k < min(BLOCK, w_out - x); ++k)
+            dst[i + k] = lanes[k];
+        return;
+    }
+#endif
+    *((__global out_unaligned_t *)(dst + i)) = v;
+}
+
+/* Arguments as remap_plane; the rows of `map` (map_stride entries) and, without GUARD, of
+ * the output planes hold whole blocks.
+ * Global size: (grid width / BLOCK, grid height), multiples of the work-group size. */
+__kernel void remap_plane_block(__global const PIXEL_T *src0, __global const PIXEL_T *src1,
+                                const int stride, __global const int2 *map,
+                                __global PIXEL_T *dst0, __global PIXEL_T *dst1,
+                                const int dst_stride, const int map_stride, const int w_out,
+                                const int h_out)
+{
+    const int x = get_global_id(0) * BLOCK, y = get_global_id(1);
+#if GUARD
+    if (x >= w_out || y >= h_out)
+        return;
+#endif
+    __global const int *m = (__global const int *)(map + y * map_stride + x);
+    const int16 lo = vload16(0, m), hi = vload16(1, m);
+    const int16 o = (int16)(lo.even, hi.even), packed = (int16)(lo.odd, hi.odd);
+    const int16 fx = packed & 0xffff, fy = packed >> 16;
+    const int i = y * dst_stride + x;
+    store16(dst0, i, blend16(PAIRS(src0, o), PAIRS(src0 + stride, o), fx, fy), x, dst_stride,
+            w_out);
+#if NPLANES == 2
+    store16(dst1, i, blend16(PAIRS(src1, o), PAIRS(src1 + stride, o), fx, fy), x, dst_stride,
+            w_out);
 #endif
 }
 

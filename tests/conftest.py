@@ -8,6 +8,16 @@ import pytest
 SHARED_DATA = Path(__file__).resolve().parents[1].parent / "shared" / "data"
 
 
+@pytest.fixture(scope="session", autouse=True)
+def _no_binary_cache():
+    """No kept program binaries in the suite (gpudist/cl/binaries.py): on a fresh machine
+    writing them compiles every kernel of each program once more (PoCL); the cache's own tests
+    (test_cl_runtime.py) set a folder of their own. Child processes inherit the setting."""
+    with pytest.MonkeyPatch.context() as mp:
+        mp.setenv("GPUDIST_KERNEL_CACHE", "off")
+        yield
+
+
 @pytest.fixture(scope="session")
 def device():
     """The DeviceInfo every engine in the suite uses (GPUDIST_DEVICE or the default)."""
