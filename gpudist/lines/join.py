@@ -4,7 +4,7 @@ every edge point on the same straight scene line, however far apart).
 """
 import numpy as np
 
-from .geometry import fit_line
+from .geometry import _parabola, fit_line
 
 #: pieces whose chords turn by more than this (degrees) are never one line
 JOIN_TURN_DEG = 10.0
@@ -23,7 +23,7 @@ def _parabola_fit(p, nc, sin_tol):
     t, v = p @ tdir, p @ n - rho
     t0, half = 0.5 * (t.max() + t.min()), max(0.5 * (t.max() - t.min()), 1e-9)
     s = (t - t0) / half
-    c, b, a = np.polyfit(s, v, 2)
+    a, b, c = _parabola(s, v)
     across = v - (a + s * (b + c * s))
     slope = (b + 2.0 * c * s) / half
     pn = (n[None, :] - slope[:, None] * tdir[None, :]) / np.sqrt(1.0 + slope ** 2)[:, None]
@@ -33,8 +33,7 @@ def _parabola_fit(p, nc, sin_tol):
 
 def join_lines(u, nc, lines, tol, angle_tol_deg=3.0):
     """Lines that are pieces of one scene line, joined: longest first, each line takes every
-    other line (nearest first) that continues it (:func:`_candidates`, :func:`_one_curve`),
-    until none does.
+    other line (nearest first) that continues it (:func:`_continuation`), until none does.
 
     Under a model not yet right a straight scene line is a parabola in the corrected frame
     (:func:`gpudist.lines.geometry.grow_lines`); its pieces, broken by occlusions or by the
@@ -56,26 +55,42 @@ def join_lines(u, nc, lines, tol, angle_tol_deg=3.0):
     tol = np.broadcast_to(np.asarray(tol, dtype=np.float64), (u.shape[0],))
     sin_tol = np.sin(np.deg2rad(angle_tol_deg))
     pending = sorted(((np.asarray(i), v) for i, v in lines), key=lambda t: -t[0].size)
-    # per pending line: mean point, summed normal, fitted normal, largest tolerance
+    # per pending line: mean point, summed normal, fitted normal, largest tolerance; and the
+    # sum of its squared distances to its own parabola (each computed once)
     summary = [_summary(u, nc, tol, i) for i, _ in pending]
+    own = [None] * len(pending)
     out = []
     while pending:
-        idx, votes = pending.pop(0)
-        summary.pop(0)
-        joined = True
-        while joined and pending:
-            joined = False
-            for k in _candidates(_summary(u, nc, tol, idx), summary):
-                other = pending[k][0]
-                if _one_curve(u, nc, idx, other, tol, sin_tol):
-                    idx = np.sort(np.concatenate([idx, other]))
-                    votes += pending.pop(k)[1]
-                    summary.pop(k)
-                    joined = True
-                    break
+        (idx, votes), _, idx_own = pending.pop(0), summary.pop(0), own.pop(0)
+        while pending:
+            k, idx_own = _continuation(u, nc, tol, sin_tol, idx, idx_own, pending, summary, own)
+            if k is None:
+                break
+            idx = np.sort(np.concatenate([idx, pending[k][0]]))
+            votes += pending.pop(k)[1]
+            summary.pop(k)
+            own.pop(k)
+            idx_own = None
         out.append((idx, votes))
     out.sort(key=lambda t: -t[0].size)
     return out
+
+
+def _continuation(u, nc, tol, sin_tol, idx, idx_own, pending, summary, own):
+    """(k, the squared distances of line ``idx`` to its own parabola, summed): the first
+    pending line, nearest first, that continues ``idx``, or None. ``own`` (per pending line,
+    filled as needed) and ``idx_own`` (None: not yet known) keep each line's own sum."""
+    for k in _candidates(_summary(u, nc, tol, idx), summary):
+        across = _across_one_parabola(u, nc, idx, pending[k][0], tol, sin_tol)
+        if across is None:
+            continue
+        # no rougher: the union's RMS at most JOIN_RMS_GROWTH times the pieces' own
+        idx_own = _own_sse(u, nc, idx, sin_tol) if idx_own is None else idx_own
+        if own[k] is None:
+            own[k] = _own_sse(u, nc, pending[k][0], sin_tol)
+        if np.mean(across ** 2) <= JOIN_RMS_GROWTH ** 2 * (idx_own + own[k]) / across.size:
+            return k, idx_own
+    return None, idx_own
 
 
 def _summary(u, nc, tol, idx):
@@ -103,13 +118,16 @@ def _candidates(line, others):
     return near[np.argsort(np.hypot(d[near, 0], d[near, 1]), kind="stable")].tolist()
 
 
-def _one_curve(u, nc, a, b, tol, sin_tol):
-    """Whether lines ``a`` and ``b`` (indices) lie on one parabola: JOIN_INLIERS of their
-    points within ``tol`` of it and with normals along it, its RMS at most JOIN_RMS_GROWTH
-    times the pieces' own about their own parabolas."""
+def _own_sse(u, nc, idx, sin_tol):
+    """The sum of squared distances of line ``idx``'s points to its own parabola."""
+    return float(np.sum(_parabola_fit(u[idx], nc[idx], sin_tol)[0] ** 2))
+
+
+def _across_one_parabola(u, nc, a, b, tol, sin_tol):
+    """The distances of the points of lines ``a`` and ``b`` (indices) across one parabola
+    fitted to both, or None unless JOIN_INLIERS of them lie within ``tol`` of it with normals
+    along it."""
     both = np.concatenate([a, b])
     across, along_ok = _parabola_fit(u[both], nc[both], sin_tol)
-    if np.mean((np.abs(across) <= tol[both]) & along_ok) < JOIN_INLIERS:
-        return False
-    own = sum(float(np.sum(_parabola_fit(u[i], nc[i], sin_tol)[0] ** 2)) for i in (a, b))
-    return float(np.mean(across ** 2)) <= JOIN_RMS_GROWTH ** 2 * own / both.size
+    ok = np.mean((np.abs(across) <= tol[both]) & along_ok) >= JOIN_INLIERS
+    return across if ok else None
