@@ -1,6 +1,5 @@
 """The package and its models load without an OpenCL driver; the lazy names resolve."""
 import ast
-import json
 import os
 import subprocess
 import sys

@@ -185,8 +185,6 @@ def test_polarity_runs_and_span():
     rng = np.random.default_rng(3)
     t = np.linspace(0, 200, 201)
     a = np.column_stack([t, np.full_like(t, 10.0)])
-    b = np.column_stack([t, np.full_like(t, 11.5)])
-    u = np.concatenate([a, b])
     nc = np.concatenate([np.tile([0.0, 1.0], (201, 1)), np.tile([0.0, -1.0], (201, 1))])
     both = np.arange(402)
     split = G.split_polarity(nc, [(both, 9)], min_points=30)

@@ -9,14 +9,13 @@ import sys
 import time
 from pathlib import Path
 
-import numpy as np
 import pytest
 
 av = pytest.importorskip("av")
 
 from gpudist import RadialModel  # noqa: E402
 from gpudist.cli import main  # noqa: E402
-from gpudist.video import CorruptVideoError, undistort_video  # noqa: E402
+from gpudist.video import undistort_video  # noqa: E402
 from gpudist.video.planes import PlaneEngine  # noqa: E402
 from helpers import make_video  # noqa: E402
 
