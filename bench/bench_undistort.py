@@ -28,6 +28,43 @@ def profiled(gpudist, model, size, frame, interp):
         lambda: float(np.median([ms for label, ms in u.log_profile() if label == "remap"])))
 
 
+def map_build(cv2, gpudist, model, name, size, repeats):
+    """Map build as a user meets it: a new model to its map on the host, everything included,
+    against cv2.initUndistortRectifyMap (a camera model) for both families; returns the
+    medians."""
+    w, h = size
+    f = 0.9 * w
+    K = np.array([[f, 0, w / 2], [0, f, h / 2], [0, 0, 1.0]])
+    dist = np.array([-0.2, 0.05, 0, 0, 0])
+    camera = gpudist.CameraModel(K, dist, (w, h))
+    cv_m1, cv_m2 = cv2.initUndistortRectifyMap(K, dist, None, K, (w, h), cv2.CV_32FC1)
+    cam_map = gpudist.Undistorter(camera, (w, h)).map
+    cam_err = float(np.nanmax(np.abs(cam_map - np.dstack([cv_m1, cv_m2]))))
+    assert cam_err < 1e-3, cam_err
+
+    def radial_resident():
+        gpudist.Undistorter(model, (w, h)).finish()
+
+    def radial_host():
+        gpudist.Undistorter(model, (w, h)).map
+
+    def camera_host():
+        gpudist.Undistorter(camera, (w, h)).map
+
+    def cv_map():
+        cv2.initUndistortRectifyMap(K, dist, None, K, (w, h), cv2.CV_32FC1)
+
+    tm = interleaved({"gpudist radial map, on the device": radial_resident,
+                      "gpudist radial map, Undistorter(...).map": radial_host,
+                      "gpudist camera map, Undistorter(...).map": camera_host,
+                      "cv2.initUndistortRectifyMap": cv_map},
+                     repeats=max(9, repeats // 2))
+    medm = medians(tm)
+    report(f"{name} map build (camera map vs OpenCV: max |diff| {cam_err:.2g} px)", medm,
+           baseline="cv2.initUndistortRectifyMap")
+    return medm
+
+
 def other_frames(cv2, gpudist, ref, model, size, frame8, m, mapx, mapy, m16, m16f, repeats):
     """uint16 and float32 RGB frames (linear) and uint8 cubic against cv2.remap on the same map
     (float32 and 16-bit maps); returns {case: medians and ratios}."""
@@ -138,37 +175,7 @@ def main():
         other = other_frames(cv2, gpudist, ref, model, (w, h), frame, m, mapx, mapy, m16, m16f,
                              args.repeats)
 
-        # map build as a user meets it: a new model to its map on the host, everything
-        # included, against cv2.initUndistortRectifyMap (a camera model) for both families
-        f = 0.9 * w
-        K = np.array([[f, 0, w / 2], [0, f, h / 2], [0, 0, 1.0]])
-        dist = np.array([-0.2, 0.05, 0, 0, 0])
-        camera = gpudist.CameraModel(K, dist, (w, h))
-        cv_m1, cv_m2 = cv2.initUndistortRectifyMap(K, dist, None, K, (w, h), cv2.CV_32FC1)
-        cam_map = gpudist.Undistorter(camera, (w, h)).map
-        cam_err = float(np.nanmax(np.abs(cam_map - np.dstack([cv_m1, cv_m2]))))
-        assert cam_err < 1e-3, cam_err
-
-        def radial_resident():
-            gpudist.Undistorter(model, (w, h)).finish()
-
-        def radial_host():
-            gpudist.Undistorter(model, (w, h)).map
-
-        def camera_host():
-            gpudist.Undistorter(camera, (w, h)).map
-
-        def cv_map():
-            cv2.initUndistortRectifyMap(K, dist, None, K, (w, h), cv2.CV_32FC1)
-
-        tm = interleaved({"gpudist radial map, on the device": radial_resident,
-                          "gpudist radial map, Undistorter(...).map": radial_host,
-                          "gpudist camera map, Undistorter(...).map": camera_host,
-                          "cv2.initUndistortRectifyMap": cv_map},
-                         repeats=max(9, args.repeats // 2))
-        medm = medians(tm)
-        report(f"{name} map build (camera map vs OpenCV: max |diff| {cam_err:.2g} px)", medm,
-               baseline="cv2.initUndistortRectifyMap")
+        medm = map_build(cv2, gpudist, model, name, (w, h), args.repeats)
         cv_ms = medm["cv2.initUndistortRectifyMap"]
         results["cases"][name] = {
             "frame_ms": med, "kernel_ms": kern, "map_ms": medm,
