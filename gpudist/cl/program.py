@@ -101,4 +101,3 @@ def build_program(context, name, defines=None, extra_options=()):
     with _cache_lock:
         _cache[key] = program
     return program
-
