@@ -117,12 +117,12 @@ def smallest_axis(cov):
     ulps of it): lambda = (a + c) / 2 - hypot((a - c) / 2, b), the vector from the better
     conditioned row of cov - lambda I, signed as eigh signs it (its largest component
     negative; e_x or e_y when b = 0)."""
-    a, b, c = float(cov[0, 0]), float(cov[0, 1]), float(cov[1, 1])
+    (a, b), (_, c) = np.asarray(cov, dtype=np.float64).tolist()     # plain floats from here
     if b == 0.0:
         return (np.array([1.0, 0.0]), a) if a <= c else (np.array([0.0, 1.0]), c)
-    lowest = 0.5 * (a + c) - np.hypot(0.5 * (a - c), b)
+    lowest = 0.5 * (a + c) - float(np.hypot(0.5 * (a - c), b))
     v0, v1 = (b, lowest - a) if abs(lowest - a) >= abs(lowest - c) else (lowest - c, b)
-    norm = np.hypot(v0, v1)
+    norm = float(np.hypot(v0, v1))
     v0, v1 = v0 / norm, v1 / norm
     if (v0 if abs(v0) >= abs(v1) else v1) > 0:        # scalars: no array until the end
         v0, v1 = -v0, -v1
@@ -174,14 +174,14 @@ class AngleIndex:
         phi = self.phi
         if half >= np.pi / 2:
             return [slice(0, phi.size)]
-        t = np.mod(np.arctan2(n[1], n[0]), np.pi)
+        t = float(np.mod(np.arctan2(n[1], n[0]), np.pi))
         lo, hi = t - half, t + half
-        out = [slice(np.searchsorted(phi, max(lo, 0.0)),
-                     np.searchsorted(phi, min(hi, np.pi), side="right"))]
+        out = [slice(int(phi.searchsorted(max(lo, 0.0))),
+                     int(phi.searchsorted(min(hi, np.pi), side="right")))]
         if lo < 0:
-            out.append(slice(np.searchsorted(phi, lo + np.pi), phi.size))
+            out.append(slice(int(phi.searchsorted(lo + np.pi)), phi.size))
         if hi > np.pi:
-            out.append(slice(0, np.searchsorted(phi, hi - np.pi, side="right")))
+            out.append(slice(0, int(phi.searchsorted(hi - np.pi, side="right"))))
         return out
 
     def points(self, n, half):
@@ -422,11 +422,14 @@ def _grow_once(u, nc, owner, m, idx, sin_tol, angle_tol_deg, reach, index):
     ``index``: (AngleIndex of the normals, x, y and tolerance in its order, the largest
     tolerance)."""
     angles, x_s, y_s, tol_s, tol_max = index
-    n, rho, tdir, t0, half, (a, b, c), (lo, hi) = _bent_fit(u[idx])
+    n, rho, tdir, t0, half, coef, (lo, hi) = _bent_fit(u[idx])
+    # plain floats for the scalar arithmetic (the same values: cheaper than numpy scalars)
+    (a, b, c), (n0, n1), (d0, d1) = coef.tolist(), n.tolist(), tdir.tolist()
+    lo, hi, t0, half = float(lo), float(hi), float(t0), float(half)
     span = hi - lo
     # the parabola's normal turns by at most atan(max |v'|) over the reach
     s_end = 1.0 + 2.0 * reach * span / max(2.0 * half, 1e-9)
-    turn = np.arctan((abs(b) + 2.0 * abs(c) * s_end) / half)
+    turn = float(np.arctan((abs(b) + 2.0 * abs(c) * s_end) / half))
     t_lo, t_hi = lo - reach * span, hi + reach * span
     # |v - rho| <= max |parabola| + tol is necessary: the exact tests run on the points that
     # pass it (a pixel to spare for rounding)
@@ -436,9 +439,9 @@ def _grow_once(u, nc, owner, m, idx, sin_tol, angle_tol_deg, reach, index):
     near = []
     for sl in angles.window(n, np.deg2rad(angle_tol_deg) + turn):
         xs, ys = x_s[sl], y_s[sl]
-        w = xs * n[0] + ys * n[1] - rho
+        w = xs * n0 + ys * n1 - rho
         pre = np.nonzero(np.abs(w) <= bound)[0]
-        t = xs[pre] * tdir[0] + ys[pre] * tdir[1]
+        t = xs[pre] * d0 + ys[pre] * d1
         sv = (t - t0) / half
         across = np.abs(w[pre] - (a + sv * (b + c * sv)))
         hit = (t >= t_lo) & (t <= t_hi) & (across <= tol_s[sl][pre])
@@ -450,7 +453,7 @@ def _grow_once(u, nc, owner, m, idx, sin_tol, angle_tol_deg, reach, index):
     # the parabola's normal at s: (-(b + 2 c s) / half, 1) in the (t, v) frame
     slope = (b + 2.0 * c * s) / half
     root = np.sqrt(1.0 + slope ** 2)
-    pn0, pn1 = (n[0] - slope * tdir[0]) / root, (n[1] - slope * tdir[1]) / root
+    pn0, pn1 = (n0 - slope * d0) / root, (n1 - slope * d1) / root
     nc_c = nc[cand]
     sin_d = np.abs(nc_c[:, 0] * pn1 - nc_c[:, 1] * pn0)
     return np.sort(cand[sin_d <= sin_tol])
