@@ -85,10 +85,12 @@ def bench_photos(repeats):
             continue
         img = read_image(png)
         lines = ipol_lines_in_image(gpudist.read_lines(txt), img.shape[0])
-        times, res, refusal = [], None, None
+        times, cpu, res, refusal = [], [], None, None
         for _ in range(repeats if name == "building" else 1):
+            c0 = time.process_time()
             res, seconds, refusal = run_fit(img, kind)
             times.append(seconds)
+            cpu.append(time.process_time() - c0)
         h, w = img.shape[:2]
         floor = gpudist.fit_lines(lines, image_size=(w, h), kind=kind, optimize_center=True)
         rows.append({
@@ -97,7 +99,9 @@ def bench_photos(repeats):
             "rms_fit": None if res is None else straightness(res.model, lines),
             "rms_fit_lines": straightness(floor.model, lines),
             "ipol_rms": ipol_rms, "ipol_s": ipol_s, "seconds": statistics.median(times),
-            "times_s": times, "verdict": verdict_text(res, refusal), "refusal": refusal,
+            "times_s": times, "cpu_s": statistics.median(cpu),
+            "stages_ms": dict(getattr(res, "timings", None) or {}),
+            "verdict": verdict_text(res, refusal), "refusal": refusal,
             "model": None if res is None else res.model.to_dict()})
     return rows
 
@@ -209,6 +213,10 @@ def print_table(photos, cases, lineless):
             label = r["name"] if "size" not in r or rows is not photos else (
                 f"{r['name']} {r['kind'][:3]} {r['size'][0]}x{r['size'][1]}")
             print(_line(label, r))
+    for r in photos:
+        stages = ", ".join(f"{k} {v:.0f}" for k, v in r.get("stages_ms", {}).items())
+        print(f"  {r['name']} fit_image: wall {r['seconds']:.2f} s (median of "
+              f"{len(r['times_s'])}), CPU {r['cpu_s']:.2f} s; last run's stages ms: {stages}")
 
 
 def targets(photos, cases, lineless):
