@@ -161,3 +161,16 @@ def test_models_equal_up_to_signed_zeros_hash_equal():
     assert a == b
     assert hash(a) == hash(b)
     assert len({a, b}) == 1
+
+
+def test_polyval_is_numpys_to_the_bit():
+    """radial._polyval (the inverse's Newton steps) takes numpy's Horner steps in its order:
+    the same values bit for bit, for arrays, numpy scalars and floats."""
+    from gpudist.models.radial import _polyval
+    rng = np.random.default_rng(7)
+    for n in range(1, 8):
+        c = rng.normal(size=n) * 10.0 ** rng.integers(-12, 1, size=n)
+        x = rng.uniform(0.0, 2000.0, 257)
+        assert np.array_equal(_polyval(x, c), np.polynomial.polynomial.polyval(x, c))
+        for v in (float(x[0]), np.float64(x[1])):
+            assert _polyval(v, c) == np.polynomial.polynomial.polyval(v, c)

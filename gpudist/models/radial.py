@@ -17,6 +17,16 @@ LAMBDA_MAX = 1e3
 _NEWTON_MAX = 200
 
 
+def _polyval(x, c):
+    """sum_j c_j x^j for 1-D coefficients ``c``: numpy's polyval's Horner steps in its order
+    (the same values) without its argument handling, which costs more than the sum on the
+    few radii of the inverse's Newton steps."""
+    out = c[-1] + x * 0
+    for i in range(2, c.size + 1):
+        out = c[-i] + out * x
+    return out
+
+
 class RadialModel(_json.JsonModel):
     """Radial lens distortion about a centre.
 
@@ -56,11 +66,12 @@ class RadialModel(_json.JsonModel):
         self.center.flags.writeable = False
         self.coeffs.flags.writeable = False
         self._intervals = None
+        self._dk = None
 
     # -- the model --------------------------------------------------------------------------
     def factor(self, r):
         """L(r) = sum_j k_j r^j for distorted radii ``r`` (pixels)."""
-        return np.polynomial.polynomial.polyval(np.asarray(r, dtype=np.float64), self.coeffs)
+        return _polyval(np.asarray(r, dtype=np.float64), self.coeffs)
 
     def undistorted_radius(self, rho):
         """g(rho): the undistorted radius of distorted radius ``rho``: rho L(rho) or
@@ -70,10 +81,15 @@ class RadialModel(_json.JsonModel):
         with np.errstate(divide="ignore", invalid="ignore"):
             return rho * lr if self.kind == "polynomial" else rho / lr
 
+    def _derivative_coeffs(self):
+        """The coefficients of L'(r) (numpy's polyder of k, computed once per model)."""
+        if self._dk is None:
+            self._dk = np.polynomial.polynomial.polyder(self.coeffs)
+        return self._dk
+
     def _g_and_dg(self, rho):
-        k = self.coeffs
-        lr = np.polynomial.polynomial.polyval(rho, k)
-        dl = np.polynomial.polynomial.polyval(rho, np.polynomial.polynomial.polyder(k))
+        lr = _polyval(rho, self.coeffs)
+        dl = _polyval(rho, self._derivative_coeffs())
         if self.kind == "polynomial":
             return rho * lr, lr + rho * dl
         with np.errstate(divide="ignore", invalid="ignore"):
@@ -91,9 +107,8 @@ class RadialModel(_json.JsonModel):
         """F(r) (:meth:`magnification`) and F'(r), at distorted radii ``r`` (pixels)."""
         r = np.asarray(r, dtype=np.float64)
         k = self.coeffs
-        lr = np.polynomial.polynomial.polyval(r, k)
-        dl = (np.polynomial.polynomial.polyval(r, np.polynomial.polynomial.polyder(k))
-              if k.size > 1 else np.zeros_like(r))
+        lr = _polyval(r, k)
+        dl = _polyval(r, self._derivative_coeffs()) if k.size > 1 else np.zeros_like(r)
         if self.kind == "polynomial":
             return lr, dl
         with np.errstate(divide="ignore", invalid="ignore"):
