@@ -27,7 +27,7 @@ def test_batched_lines_match_fit_line():
     rng = np.random.default_rng(11)
     sets = _sets(rng)
     counts = np.array([len(p) for p, _ in sets])
-    n, rho = segments.fit_lines_batched(np.concatenate([p for p, _ in sets]),
+    n, rho = segments.fit_line_segments(np.concatenate([p for p, _ in sets]),
                                         segments.segment_starts(counts), counts)
     for (p, _), ni, ri in zip(sets, n, rho):
         n1, r1, _ = fit_line(p)

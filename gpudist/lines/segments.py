@@ -14,7 +14,7 @@ def segment_starts(counts):
     return np.concatenate([[0], np.cumsum(counts)[:-1]]).astype(np.int64)
 
 
-def fit_lines_batched(p, starts, counts):
+def fit_line_segments(p, starts, counts):
     """Total-least-squares line of each segment of the points ``p`` (M, 2): (unit normals
     (S, 2), offsets rho (S,)) with n . x = rho, the normal signed as
     :func:`gpudist.lines.geometry.smallest_axis` signs it."""
@@ -48,7 +48,7 @@ def parabola_residuals(p, nc, starts, counts):
     normal ``nc`` (M, 2) and the parabola's there; and per segment whether the normal
     equations were well conditioned (False: the residuals of that segment are not to be
     trusted). Returns ((M,), (M,), (S,) bool)."""
-    n, rho = fit_lines_batched(p, starts, counts)
+    n, rho = fit_line_segments(p, starts, counts)
     seg = np.repeat(np.arange(counts.size), counts)
     ns = n[seg]
     t = p[:, 1] * ns[:, 0] - p[:, 0] * ns[:, 1]                 # along: (-n1, n0) . p
