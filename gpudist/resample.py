@@ -20,9 +20,12 @@ _CHANNELS = (1, 3, 4)
 WEIGHT_BITS = 15
 #: output pixels per work-item of the grey 8-bit linear and of the nearest (remap_generic)
 #: kernels, and the work-group width of all (tuned on PoCL with bench/bench_undistort.py);
-#: remap_taps (linear and cubic of the other frames) takes one pixel per work-item
+#: remap_taps (linear of 16-bit and float frames, and cubic) takes one pixel per work-item
 PIX_PER_WI_U8 = 1
 PIX_PER_WI = 4
+#: output pixels per work-item of remap_u8_block (8-bit linear, 3 and 4 channels)
+U8_BLOCK = 4
+_U8_BLOCK_DEFINES = {"PIXEL_T": "uchar", "IS_FLOAT": 0, "INTERP": 1, "U8_BLOCK": U8_BLOCK}
 LOCAL_X = 64
 
 
@@ -105,19 +108,21 @@ class FrameResampler(Engine):
                      label="pack_map")
         return self._packed_bufs
 
-    def _packed_taps(self, channels):
+    def _packed_taps(self, channels, weights=False):
         """remap_taps's per-pixel footprint offsets and fractions for ``channels``-channel
-        frames (kernels/remap.cl pack_taps), built on first use."""
-        bufs = self._taps_bufs.get(channels)
+        frames (kernels/remap.cl pack_taps), or with ``weights`` remap_u8_block's offsets and
+        15-bit weights (pack_weights), built on first use."""
+        bufs = self._taps_bufs.get((channels, weights))
         if bufs is None:
             w, h = self.out_size
             n = w * h
-            bufs = self._taps_bufs[channels] = (self.empty(n * 4), self.empty(n * 8))
-            kernel = self.kernel("remap.cl", "pack_taps", CHANNELS=channels,
-                                 INTERP=_INTERP_CODE[self.interpolation])
+            bufs = self._taps_bufs[channels, weights] = (self.empty(n * 4), self.empty(n * 8))
+            name = "pack_weights" if weights else "pack_taps"
+            defines = dict(CHANNELS=channels, INTERP=_INTERP_CODE[self.interpolation])
+            defines.update(_U8_BLOCK_DEFINES if weights else {})
+            kernel = self.kernel("remap.cl", name, **defines)
             self.run(kernel, (round_up(n, 256),), (256,), self.distortion_map.buffer, *bufs,
-                     np.int32(n), np.int32(self.size[0]), np.int32(self.size[1]),
-                     label="pack_taps")
+                     np.int32(n), np.int32(self.size[0]), np.int32(self.size[1]), label=name)
         return bufs
 
     # -- frames -------------------------------------------------------------------------------
@@ -152,12 +157,18 @@ class FrameResampler(Engine):
         if dtype == np.uint8 and self.interpolation == "linear" and channels == 1:
             # grey 8-bit linear: the fixed-point kernel (one byte per tap, integer weights)
             # beats remap_taps's float lanes there (PoCL, 1080p, CPU time: 0.9x cv2.remap
-            # against 1.2x); with 3 or 4 channels remap_taps is the faster (RGB 0.75x
-            # against 1.1x)
+            # against 1.2x); with 3 or 4 channels remap_u8_block is the faster
             kernel = self.kernel("remap.cl", "remap_u8_linear", CHANNELS=channels,
                                  WEIGHT_BITS=WEIGHT_BITS, PIX_PER_WI=PIX_PER_WI_U8)
             found = (kernel, self._packed_map(), cltypes.make_int4(*(int(round(v)) for v in fill)),
                      PIX_PER_WI_U8)
+        elif dtype == np.uint8 and self.interpolation == "linear":
+            # RGB and RGBA 8-bit linear: U8_BLOCK pixels per work-item, 15-bit weights from the
+            # exact fractions, 16-bit lanes (PoCL, 1080p RGB: 0.7 of remap_taps's time)
+            kernel = self.kernel("remap.cl", "remap_u8_block", CHANNELS=channels,
+                                 **_U8_BLOCK_DEFINES)
+            found = (kernel, (self.distortion_map.buffer,) + self._packed_taps(channels, True),
+                     cltypes.make_float4(*fill), U8_BLOCK)
         else:
             # nearest: remap_generic, PIX_PER_WI pixels per work-item; linear and cubic:
             # remap_taps, one

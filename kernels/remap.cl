@@ -403,6 +403,35 @@ __kernel void pack_taps(__global const float *map, __global int *off, __global f
     frac[2 * i + 1] = ty;
 }
 
+/* remap_taps's clamped branch for output pixel i (a footprint not wholly inside the frame):
+ * taps outside weigh zero, their indices clamped, the missing weight goes to the fill. */
+inline void remap_border(__global const PIXEL_T *src, const int w_src, const int h_src,
+                         __global const float *map, __global PIXEL_T *dst, const int i,
+                         const float4 fill)
+{
+    const int stride = w_src * CHANNELS;
+    float wx0, wx1, wx2, wx3, wy0, wy1, wy2, wy3;
+    int bx, by;
+    float tx, ty;
+    footprint(map[2 * i], map[2 * i + 1], w_src, h_src, &bx, &by, &tx, &ty);
+    TAP_WEIGHTS(tx, wx);
+    TAP_WEIGHTS(ty, wy);
+    CLAMP_TAP(0, bx, w_src, wx, cx, CHANNELS);
+    CLAMP_TAP(1, bx, w_src, wx, cx, CHANNELS);
+    CLAMP_TAP(0, by, h_src, wy, ry, stride);
+    CLAMP_TAP(1, by, h_src, wy, ry, stride);
+#if TAPS == 4
+    CLAMP_TAP(2, bx, w_src, wx, cx, CHANNELS);
+    CLAMP_TAP(3, bx, w_src, wx, cx, CHANNELS);
+    CLAMP_TAP(2, by, h_src, wy, ry, stride);
+    CLAMP_TAP(3, by, h_src, wy, ry, stride);
+#endif
+    const float wsum = (wx0 + wx1 + wx2 + wx3) * (wy0 + wy1 + wy2 + wy3);
+    const TAP_T fv = FILL_OF(fill);
+    STORE_PIXEL(FOOT_SUM(TAP_CL, P_CL, X_CL) + (1.0f - wsum) * fv, i * CHANNELS);
+}
+
+
 /* remap_taps: off, frac from pack_taps on this map and CHANNELS; map the float map. */
 __kernel void remap_taps(__global const PIXEL_T *src, const int w_src, const int h_src,
                          __global const float *map, __global const int *off,
@@ -423,23 +452,120 @@ __kernel void remap_taps(__global const PIXEL_T *src, const int w_src, const int
         STORE_PIXEL(FAST_SUM(q), i * CHANNELS);
         return;
     }
+    remap_border(src, w_src, h_src, map, dst, i, fill);
+}
+
+/* ---- the 8-bit linear path of 3 and 4 channels (U8_BLOCK, with PIXEL_T uchar) ----
+ * pack_weights: once per map, per output pixel: pack_taps's offset (-1 where the footprint is
+ * not inside) and the bilinear weights of its four taps in units of 2^-15, from the exact
+ * float32 fractions (tx, ty): w01 = rint(tx (1 - ty) 2^15), w10 = rint((1 - tx) ty 2^15),
+ * w11 = rint(tx ty 2^15), w00 = 2^15 - w01 - w10 - w11 (>= 0; the four sum to 2^15: a flat
+ * frame stays flat). No position is rounded: only each weight, to 2^-15.
+ * remap_u8_block: U8_BLOCK = 4 consecutive output pixels of a row per work-item: their offsets
+ * and weights in vector loads, each pixel's two footprint rows in two 8-byte loads, the blend
+ * in 16-bit lanes, the four pixels in one store. Per tap p w / 2^8 (mul_hi of p 2^8 by w,
+ * truncated), summed in units of 2^-7 levels, + 2^6 + 2 (half a level, and the truncations'
+ * mean), >> 7: rounded half up from within 2/128 level of sum p w 2^-15, which is within
+ * 255 * 1.5 / 2^15 level of the exact bilinear value (the weights' rounding; they sum to 1):
+ * 0.03 grey levels in all before the one rounding. A block with a footprint not inside, and a
+ * row's last pixels, go pixel by pixel (inside: the same integer blend; not: remap_border).
+ * Against one pixel per work-item in float lanes (remap_taps) this does the frame in about 0.7
+ * of the time on PoCL (1080p RGB): fewer instructions per pixel, one store per four pixels. */
+#if INTERP == 1 && defined(U8_BLOCK)
+#if U8_BLOCK != 4 || CHANNELS == 1 || IS_FLOAT
+#error "remap.cl: U8_BLOCK must be 4, with CHANNELS 3 or 4 and PIXEL_T uchar"
+#endif
+typedef char u8_block_needs_uchar_pixels[sizeof(PIXEL_T) == 1 ? 1 : -1];
+#define W_ONE 32768                          /* 2^15, the weights' unit */
+
+__kernel void pack_weights(__global const float *map, __global int *off, __global ushort4 *wts,
+                           const int n, const int w_src, const int h_src)
+{
+    const int i = get_global_id(0);
+    if (i >= n)
+        return;
     int bx, by;
     float tx, ty;
-    footprint(map[2 * i], map[2 * i + 1], w_src, h_src, &bx, &by, &tx, &ty);
-    TAP_WEIGHTS(tx, wx);
-    TAP_WEIGHTS(ty, wy);
-    CLAMP_TAP(0, bx, w_src, wx, cx, CHANNELS);
-    CLAMP_TAP(1, bx, w_src, wx, cx, CHANNELS);
-    CLAMP_TAP(0, by, h_src, wy, ry, stride);
-    CLAMP_TAP(1, by, h_src, wy, ry, stride);
-#if TAPS == 4
-    CLAMP_TAP(2, bx, w_src, wx, cx, CHANNELS);
-    CLAMP_TAP(3, bx, w_src, wx, cx, CHANNELS);
-    CLAMP_TAP(2, by, h_src, wy, ry, stride);
-    CLAMP_TAP(3, by, h_src, wy, ry, stride);
-#endif
-    const float wsum = (wx0 + wx1 + wx2 + wx3) * (wy0 + wy1 + wy2 + wy3);
-    const TAP_T fv = FILL_OF(fill);
-    STORE_PIXEL(FOOT_SUM(TAP_CL, P_CL, X_CL) + (1.0f - wsum) * fv, i * CHANNELS);
+    const int inside = footprint(map[2 * i], map[2 * i + 1], w_src, h_src, &bx, &by, &tx, &ty);
+    off[i] = inside ? (by * w_src + bx) * CHANNELS : -1;
+    const float one = (float)W_ONE;
+    const int w01 = (int)RINTF(tx * (1.0f - ty) * one);
+    const int w10 = (int)RINTF((1.0f - tx) * ty * one);
+    const int w11 = (int)RINTF(tx * ty * one);
+    wts[i] = (ushort4)((ushort)max(W_ONE - w01 - w10 - w11, 0), (ushort)w01, (ushort)w10,
+                       (ushort)w11);
 }
+
+/* one pixel: taps from q (top-left) and q + stride, weights w = (w00, w01, w10, w11) */
+inline ushort4 blend_u8(__global const uchar *q, const int stride, const ushort4 w)
+{
+    const ushort16 r = convert_ushort16((uchar16)(LOAD8(q), LOAD8(q + stride))) << (ushort)8;
+#if CHANNELS == 3
+    const ushort16 ww = (ushort16)(w.x, w.x, w.x, w.y, w.y, w.y, 0, 0,
+                                   w.z, w.z, w.z, w.w, w.w, w.w, 0, 0);
+#else
+    const ushort16 ww = (ushort16)(w.xxxx, w.yyyy, w.zzzz, w.wwww);
+#endif
+    const ushort16 m = mul_hi(r, ww);
+    const ushort8 s = m.lo + m.hi;                                  /* the two rows summed */
+    return (s.lo + SECOND(s) + (ushort)(64 + 2)) >> (ushort)7;      /* the two columns */
+}
+
+#if CHANNELS == 3
+#define STORE_ONE(v, p) vstore3(convert_uchar3((v).xyz), 0, (p))
+#else
+#define STORE_ONE(v, p) vstore4(convert_uchar4(v), 0, (p))
+#endif
+#if defined(__clang__)
+typedef ulong __attribute__((aligned(1))) ulong_unaligned;
+typedef uint __attribute__((aligned(1))) uint_unaligned;
+#define STORE8(v, p) (*(__global ulong_unaligned *)(p) = as_ulong(v))
+#define STORE4(v, p) (*(__global uint_unaligned *)(p) = as_uint(v))
+#else
+#define STORE8(v, p) vstore8((v), 0, (p))
+#define STORE4(v, p) vstore4((v), 0, (p))
+#endif
+
+/* off, wts from pack_weights on this map and CHANNELS; map the float map (remap_border) */
+__kernel void remap_u8_block(__global const uchar *src, const int w_src, const int h_src,
+                             __global const float *map, __global const int *off,
+                             __global const ushort4 *wts, __global uchar *dst,
+                             const int w_out, const int h_out, const float4 fill)
+{
+    const int x0 = (int)get_global_id(0) * U8_BLOCK;
+    if (x0 >= w_out)
+        return;
+    const int i0 = (int)get_global_id(1) * w_out + x0;
+    const int stride = w_src * CHANNELS;
+    if (x0 + U8_BLOCK <= w_out) {
+        const int4 o = vload4(0, off + i0);
+        if (all(o >= 0)) {
+            const ushort16 v = (ushort16)(blend_u8(src + o.s0, stride, wts[i0]),
+                                          blend_u8(src + o.s1, stride, wts[i0 + 1]),
+                                          blend_u8(src + o.s2, stride, wts[i0 + 2]),
+                                          blend_u8(src + o.s3, stride, wts[i0 + 3]));
+            __global uchar *p = dst + i0 * CHANNELS;
+#if CHANNELS == 3
+            const uchar16 b = shuffle(convert_uchar16(v), (uchar16)(0, 1, 2, 4, 5, 6, 8, 9, 10,
+                                                                  12, 13, 14, 15, 15, 15, 15));
+            STORE8(b.lo, p);
+            STORE4(b.s89ab, p + 8);
+#else
+            const uchar16 b = convert_uchar16(v);
+            STORE8(b.lo, p);
+            STORE8(b.hi, p + 8);
+#endif
+            return;
+        }
+    }
+    const int end = min(x0 + U8_BLOCK, w_out) - x0 + i0;
+    for (int i = i0; i < end; ++i) {
+        const int oi = off[i];
+        if (oi >= 0)
+            STORE_ONE(blend_u8(src + oi, stride, wts[i]), dst + i * CHANNELS);
+        else
+            remap_border(src, w_src, h_src, map, dst, i, fill);
+    }
+}
+#endif
 #endif

@@ -1,6 +1,6 @@
-"""remap_taps (kernels/remap.cl, the linear and cubic resampling of FrameResampler) on maps
-written by hand: source points one float32 step below an integer, where floor and fraction
-must be exact, and footprints at the frame's first pixel and edges."""
+"""remap_taps and remap_u8_block (kernels/remap.cl, the linear and cubic resampling of
+FrameResampler) on maps written by hand: source points one float32 step below an integer, where
+floor and fraction must be exact, and footprints at the frame's first pixel and edges."""
 import numpy as np
 import pyopencl as cl
 import pytest
@@ -14,17 +14,18 @@ SIZE = (1024, 12)        # wide: float32 steps near x = 1000 are 6e-5 px
 
 def _resampler_on(map_xy, interpolation, device, fill=0):
     """A FrameResampler whose (identity) map is replaced by ``map_xy`` ((h, w, 2) float32)."""
-    dmap = DistortionMap(RadialModel((511.5, 5.5), [1.0]), SIZE, device=device)
+    h, w = map_xy.shape[:2]
+    dmap = DistortionMap(RadialModel(((w - 1) / 2, (h - 1) / 2), [1.0]), (w, h), device=device)
     dmap.finish()
     cl.enqueue_copy(dmap.queue, dmap.buffer, np.ascontiguousarray(map_xy, np.float32))
     dmap.finish()
     return FrameResampler(dmap, interpolation, fill)
 
 
-def _below_integers(rng):
+def _below_integers(rng, size=SIZE):
     """Source points one float32 step below an integer (x + 16 in float32 rounds them up),
     the rest anywhere in [-3, n + 2]."""
-    w, h = SIZE
+    w, h = size
     pts = np.stack([rng.uniform(-3, w + 2, (h, w)), rng.uniform(-3, h + 2, (h, w))],
                    -1).astype(np.float32)
     ints = np.round(pts[::2]).astype(np.float32)
@@ -84,3 +85,45 @@ def test_packed_taps_match_their_twin(interpolation, channels, rng, device):
     assert (off[1, :4] == -1).all() and (off[1, 5:7] >= 0).all()
     assert (off[1, 4] == -1) == (channels == 3)
     assert ((off >= 0).mean() > 0.5) and (off < w * h * channels).all()
+
+
+@pytest.mark.parametrize("channels", [3, 4])
+def test_packed_weights_match_their_twin(channels, rng, device):
+    """pack_weights (the map of remap_u8_block): pack_taps's offsets, and weights in 2^-15
+    within one unit of the float64 twin's (the kernel's products are float32), summing to 2^15
+    (or 2^15 + 1 where w00 would be -1) wherever the offset is used."""
+    w, h = SIZE
+    pts = _below_integers(rng)
+    res = _resampler_on(pts, "linear", device)
+    off_buf, wts_buf = res._packed_taps(channels, weights=True)
+    off, wts = np.empty((h, w), np.int32), np.empty((h, w, 4), np.uint16)
+    cl.enqueue_copy(res.queue, off, off_buf)
+    cl.enqueue_copy(res.queue, wts, wts_buf)
+    expect_off, expect_wts = ref.pack_weights(pts, SIZE, channels)
+    np.testing.assert_array_equal(off, expect_off)
+    inside = off >= 0
+    diff = np.abs(wts[inside].astype(np.int64) - expect_wts[inside])
+    assert diff.max() <= 1 and (diff.max(-1) == 0).mean() > 0.99
+    total = wts[inside].astype(np.int64).sum(-1)
+    assert ((total == 2**15) | ((total == 2**15 + 1) & (wts[inside][:, 0] == 0))).all()
+
+
+@pytest.mark.parametrize("channels", [3, 4])
+def test_u8_block_is_within_three_hundredths_of_a_level_before_rounding(channels, rng, device):
+    """remap_u8_block (8-bit linear, 3 and 4 channels, 4 pixels per work-item; integer blend
+    of 15-bit weights) on a width that leaves 3 pixels at each row's end, with footprints
+    inside, across the border and outside mixed within blocks: wherever the float64 value lies
+    more than 0.03 level from a half level, the output is its rounding, exactly."""
+    size = (1023, 12)
+    pts = _below_integers(rng, size)
+    fill = (7, 200, 31, 90)[:channels]
+    res = _resampler_on(pts, "linear", device, fill=fill)
+    frame = rng.integers(0, 256, (size[1], size[0], channels), dtype=np.uint8)
+    out = res(frame)
+    exact = ref.remap(frame, pts.astype(np.float64), "linear", fill)
+    far = np.abs(exact - np.floor(exact) - 0.5) > 0.03
+    assert far.mean() > 0.9
+    np.testing.assert_array_equal(out[far], ref.to_dtype(exact, np.uint8)[far])
+    assert np.abs(out.astype(np.int64) - ref.to_dtype(exact, np.uint8)).max() <= 1
+    off = ref.pack_taps(pts, size, "linear", channels)[0]
+    assert 0.3 < (off >= 0).mean() < 0.95                 # both branches, in the same blocks

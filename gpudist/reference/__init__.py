@@ -9,10 +9,11 @@ from .edges import (edge_blur, edge_gradient, edge_grey, edge_histogram, edge_hy
 from .maps import camera_map, fisheye_map, inverse_factor_roots, lensfun_map, radial_map
 from .moments import basis_covariances, corrected_points, line_covariances, line_energy
 from .planes import pack_plane_map, remap_plane_fixed, scale_map
-from .resample import pack_taps, remap, to_dtype
+from .resample import pack_taps, pack_weights, remap, to_dtype
 
 __all__ = ["corner_cost", "corner_normal", "edge_blur", "edge_gradient", "edge_grey", "edge_histogram", "edge_hysteresis",
            "edge_nms", "edge_points", "edges", "hough_peaks", "hough_votes", "camera_map",
            "fisheye_map", "inverse_factor_roots", "lensfun_map", "radial_map",
            "basis_covariances", "corrected_points", "line_covariances", "line_energy",
-           "pack_plane_map", "remap_plane_fixed", "scale_map", "pack_taps", "remap", "to_dtype"]
+           "pack_plane_map", "remap_plane_fixed", "scale_map", "pack_taps", "pack_weights", "remap",
+           "to_dtype"]

@@ -92,3 +92,17 @@ def pack_taps(map_xy, size, interpolation, channels):
     if channels == 3:
         inside &= (bx < w - taps) | (by < h - taps)
     return np.where(inside, (by * w + bx) * channels, -1), np.stack(frac, -1)
+
+
+def pack_weights(map_xy, size, channels):
+    """Float64 twin of kernels/remap.cl pack_weights (the 8-bit linear path of 3 and 4
+    channels): pack_taps's offsets (linear) and, per output pixel, the weights (w00, w01, w10,
+    w11) of its four taps in units of 2^-15 from the fractions (tx, ty): w01 = rint(tx (1 - ty)
+    2^15), w10 = rint((1 - tx) ty 2^15), w11 = rint(tx ty 2^15), w00 = 2^15 - the others
+    (at least 0). Returns (off (ho, wo) int64, wts (ho, wo, 4) int64)."""
+    off, frac = pack_taps(map_xy, size, "linear", channels)
+    tx, ty = frac[..., 0], frac[..., 1]
+    one = 2.0 ** 15
+    w01, w10, w11 = (np.rint(v * one) for v in (tx * (1 - ty), (1 - tx) * ty, tx * ty))
+    w00 = np.maximum(one - w01 - w10 - w11, 0)
+    return off, np.stack([w00, w01, w10, w11], -1).astype(np.int64)
