@@ -147,8 +147,10 @@ class FrameResampler(Engine):
         return np.ascontiguousarray(frame), channels
 
     def _kernel_for(self, dtype, channels):
-        """(kernel, map buffers, fill argument, pixels per work-item) for frames of ``dtype``
-        and ``channels``, made once per kind of frame."""
+        """(kernel, index of its output argument, pixels per work-item) for frames of
+        ``dtype`` and ``channels``, made once per kind of frame. The kernel object is this
+        engine's own, every argument but the frame and the output set on it once: PoCL takes
+        about 30 us to set each scalar argument, 0.15 ms a call."""
         key = (dtype, channels)
         found = self._remap_setup.get(key)
         if found is not None:
@@ -158,29 +160,35 @@ class FrameResampler(Engine):
             # grey 8-bit linear: the fixed-point kernel (one byte per tap, integer weights)
             # beats remap_taps's float lanes there (PoCL, 1080p, CPU time: 0.9x cv2.remap
             # against 1.2x); with 3 or 4 channels remap_u8_block is the faster
-            kernel = self.kernel("remap.cl", "remap_u8_linear", CHANNELS=channels,
-                                 WEIGHT_BITS=WEIGHT_BITS, PIX_PER_WI=PIX_PER_WI_U8)
-            found = (kernel, self._packed_map(), cltypes.make_int4(*(int(round(v)) for v in fill)),
-                     PIX_PER_WI_U8)
+            name, per_item, map_bufs = "remap_u8_linear", PIX_PER_WI_U8, self._packed_map()
+            defines = dict(CHANNELS=channels, WEIGHT_BITS=WEIGHT_BITS, PIX_PER_WI=per_item)
+            fill = cltypes.make_int4(*(int(round(v)) for v in fill))
         elif dtype == np.uint8 and self.interpolation == "linear":
             # RGB and RGBA 8-bit linear: U8_BLOCK pixels per work-item, 15-bit weights from the
             # exact fractions, 16-bit lanes (PoCL, 1080p RGB: 0.7 of remap_taps's time)
-            kernel = self.kernel("remap.cl", "remap_u8_block", CHANNELS=channels,
-                                 **_U8_BLOCK_DEFINES)
-            found = (kernel, (self.distortion_map.buffer,) + self._packed_taps(channels, True),
-                     cltypes.make_float4(*fill), U8_BLOCK)
+            name, per_item = "remap_u8_block", U8_BLOCK
+            map_bufs = (self.distortion_map.buffer,) + self._packed_taps(channels, True)
+            defines = dict(CHANNELS=channels, **_U8_BLOCK_DEFINES)
+            fill = cltypes.make_float4(*fill)
         else:
             # nearest: remap_generic, PIX_PER_WI pixels per work-item; linear and cubic:
             # remap_taps, one
             name, per_item = ("remap_generic", PIX_PER_WI) if self.interpolation == "nearest" \
                 else ("remap_taps", 1)
-            kernel = self.kernel("remap.cl", name, CHANNELS=channels,
-                                 PIXEL_T=_PIXEL_TYPES[dtype], IS_FLOAT=int(dtype == np.float32),
-                                 INTERP=_INTERP_CODE[self.interpolation], PIX_PER_WI=per_item)
-            bufs = (self.distortion_map.buffer,) + (
+            defines = dict(CHANNELS=channels, PIXEL_T=_PIXEL_TYPES[dtype],
+                           IS_FLOAT=int(dtype == np.float32),
+                           INTERP=_INTERP_CODE[self.interpolation], PIX_PER_WI=per_item)
+            map_bufs = (self.distortion_map.buffer,) + (
                 self._packed_taps(channels) if name == "remap_taps" else ())
-            found = (kernel, bufs, cltypes.make_float4(*fill), per_item)
-        self._remap_setup[key] = found
+            fill = cltypes.make_float4(*fill)
+        kernel = cl.Kernel(self.program("remap.cl", **defines), name)
+        (w, h), (wo, ho) = self.size, self.out_size
+        args = (None, np.int32(w), np.int32(h), *map_bufs, None, np.int32(wo), np.int32(ho),
+                fill)
+        for index, arg in enumerate(args):
+            if arg is not None:
+                kernel.set_arg(index, arg)
+        found = self._remap_setup[key] = (kernel, 3 + len(map_bufs), per_item)
         return found
 
     def _buffers_for(self, dtype, channels):
@@ -232,26 +240,24 @@ class FrameResampler(Engine):
     def _resample(self, frame, channels, out):
         """Run the resampling kernel on one checked frame into ``out`` (under the call lock:
         the kernel's arguments and the staging buffers are shared by every call)."""
-        wo, ho = self.out_size
-        kernel, map_buf, fill, per_item = self._kernel_for(frame.dtype, channels)
-        w, h = self.size
-        gsize = (round_up(-(-wo // per_item), LOCAL_X), ho)
-        args = (np.int32(w), np.int32(h), *map_buf)
+        kernel, dst_arg, per_item = self._kernel_for(frame.dtype, channels)
+        gsize = (round_up(-(-self.out_size[0] // per_item), LOCAL_X), self.out_size[1])
         if self.zero_copy:
             # host-unified device (PoCL on the CPU): the kernel reads the frame and writes the
             # result where they are, no staging copies
             mf = cl.mem_flags
             src_buf = cl.Buffer(self.context, mf.READ_ONLY | mf.USE_HOST_PTR, hostbuf=frame)
             dst_buf = cl.Buffer(self.context, mf.WRITE_ONLY | mf.USE_HOST_PTR, hostbuf=out)
-            self.run(kernel, gsize, (LOCAL_X, 1), src_buf, *args, dst_buf, np.int32(wo),
-                     np.int32(ho), fill, label="remap")
+        else:
+            src_buf, dst_buf = self._buffers_for(frame.dtype, channels)
+            cl.enqueue_copy(self.queue, src_buf, frame)
+        kernel.set_arg(0, src_buf)
+        kernel.set_arg(dst_arg, dst_buf)
+        self.run(kernel, gsize, (LOCAL_X, 1), label="remap")
+        if self.zero_copy:
             mapped, _ = cl.enqueue_map_buffer(self.queue, dst_buf, cl.map_flags.READ, 0,
                                               out.shape, out.dtype, is_blocking=True)
             mapped.base.release(self.queue)   # the blocking map waited for the kernel
-            return out
-        src_buf, dst_buf = self._buffers_for(frame.dtype, channels)
-        cl.enqueue_copy(self.queue, src_buf, frame)
-        self.run(kernel, gsize, (LOCAL_X, 1), src_buf, *args, dst_buf, np.int32(wo),
-                 np.int32(ho), fill, label="remap")
-        cl.enqueue_copy(self.queue, out, dst_buf)
+        else:
+            cl.enqueue_copy(self.queue, out, dst_buf)
         return out

@@ -88,8 +88,12 @@ class Engine:
                               "choose one with GPUDIST_DEVICE)")
 
     def run(self, kernel, global_size, local_size, *args, label=None, wait_for=None):
-        """Enqueue ``kernel`` (a pyopencl.Kernel) and return its event."""
-        event = kernel(self.queue, global_size, local_size, *args, wait_for=wait_for)
+        """Enqueue ``kernel`` (a pyopencl.Kernel) with ``args`` (none given: those already set
+        on it) and return its event."""
+        if args:
+            kernel.set_args(*args)
+        event = cl.enqueue_nd_range_kernel(self.queue, kernel, global_size, local_size,
+                                           wait_for=wait_for)
         if self.profile:
             self.events.append((label or kernel.function_name, event))
         return event
