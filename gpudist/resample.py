@@ -165,7 +165,8 @@ class FrameResampler(Engine):
             fill = cltypes.make_int4(*(int(round(v)) for v in fill))
         elif dtype == np.uint8 and self.interpolation == "linear":
             # RGB and RGBA 8-bit linear: U8_BLOCK pixels per work-item, 15-bit weights from the
-            # exact fractions, 16-bit lanes (PoCL, 1080p RGB: 0.7 of remap_taps's time)
+            # exact fractions, 16-bit lanes (PoCL, 1080p and 4K RGB: 0.72-0.74 of remap_taps's
+            # kernel time)
             name, per_item = "remap_u8_block", U8_BLOCK
             map_bufs = (self.distortion_map.buffer,) + self._packed_taps(channels, True)
             defines = dict(CHANNELS=channels, **_U8_BLOCK_DEFINES)

@@ -4,7 +4,8 @@
  * value (constant border, like OpenCV's BORDER_CONSTANT): a source point at x = -0.3 blends
  * 70 % of pixel 0 with 30 % fill. Tap handling has no branch per tap: the grey 8-bit linear
  * path folds the border into its packed weights, the others clamp indices and mask weights (and
- * remap_taps skips both, with one branch per pixel, where the footprint is inside).
+ * remap_taps and remap_u8_block skip both, with one branch per pixel or per block, where the
+ * footprint is inside).
  *
  * Needs (build options, with defaults):
  *   CHANNELS   1, 3 or 4 interleaved channels                       (default 1)
@@ -13,6 +14,8 @@
  *   INTERP     0 nearest, 1 linear, 2 cubic (Keys, a = -0.5)         (default 1)
  *   WEIGHT_BITS  fixed-point bits of the 8-bit linear weights         (default 15)
  *   PIX_PER_WI consecutive output pixels per work-item               (default 1)
+ *   U8_BLOCK   4: builds pack_weights and remap_u8_block (INTERP 1, PIXEL_T uchar, CHANNELS
+ *              3 or 4; output pixels per work-item of remap_u8_block)  (default: not built)
  * Kernels:
  *   pack_map         the fixed-point map of the grey 8-bit linear path, from the float map
  *   remap_u8_linear  grey 8-bit linear path on that map: integer weights in 2^-WEIGHT_BITS
@@ -22,9 +25,14 @@
  *   pack_taps        per output pixel, once per map: the element offset of its footprint
  *                    (or -1 where the footprint is not inside) and its exact fractions
  *   remap_taps       any PIXEL_T, INTERP 1 or 2, float32 arithmetic: the linear and cubic
- *                    paths (but grey 8-bit linear), one output pixel per work-item, channels
+ *                    paths (but 8-bit linear), one output pixel per work-item, channels
  *                    in vector lanes; footprints wholly inside the frame read pack_taps's
  *                    offset and fractions (no clamp, no mask), the others the float map
+ *   pack_weights     per output pixel, once per map: pack_taps's offset and the four bilinear
+ *                    weights in 2^-15 units, from the exact fractions
+ *   remap_u8_block   RGB / RGBA 8-bit linear: 4 output pixels per work-item, the blend in
+ *                    16-bit integer lanes (within 0.03 grey levels of float64 before its one
+ *                    rounding); footprints not inside take remap_taps's border branch
  * Convention: pixel (0, 0) is the centre of the top-left pixel; rows are contiguous, row
  * stride = w * CHANNELS elements.
  */
@@ -469,8 +477,10 @@ __kernel void remap_taps(__global const PIXEL_T *src, const int w_src, const int
  * 255 * 1.5 / 2^15 level of the exact bilinear value (the weights' rounding; they sum to 1):
  * 0.03 grey levels in all before the one rounding. A block with a footprint not inside, and a
  * row's last pixels, go pixel by pixel (inside: the same integer blend; not: remap_border).
- * Against one pixel per work-item in float lanes (remap_taps) this does the frame in about 0.7
- * of the time on PoCL (1080p RGB): fewer instructions per pixel, one store per four pixels. */
+ * Against one pixel per work-item in float lanes (remap_taps) this does the frame in 0.72-0.74
+ * of the time on PoCL (1080p and 4K RGB): fewer instructions per pixel (the blend in 16-bit
+ * lanes, about 23), one store per four pixels. Measured and rejected: 8 pixels per work-item,
+ * 32-bit lanes (exact sums), a float lerp, the rounding half folded into the taps. */
 #if INTERP == 1 && defined(U8_BLOCK)
 #if U8_BLOCK != 4 || CHANNELS == 1 || IS_FLOAT
 #error "remap.cl: U8_BLOCK must be 4, with CHANNELS 3 or 4 and PIXEL_T uchar"
