@@ -468,7 +468,8 @@ __kernel void remap_taps(__global const PIXEL_T *src, const int w_src, const int
  * not inside) and the bilinear weights of its four taps in units of 2^-15, from the exact
  * float32 fractions (tx, ty): w01 = rint(tx (1 - ty) 2^15), w10 = rint((1 - tx) ty 2^15),
  * w11 = rint(tx ty 2^15), w00 = 2^15 - w01 - w10 - w11 (>= 0; the four sum to 2^15: a flat
- * frame stays flat). No position is rounded: only each weight, to 2^-15.
+ * frame stays flat). The source point is not rounded (OpenCV's maps round it to 1/32 px):
+ * only each weight is, once, to 2^-15.
  * remap_u8_block: U8_BLOCK = 4 consecutive output pixels of a row per work-item: their offsets
  * and weights in vector loads, each pixel's two footprint rows in two 8-byte loads, the blend
  * in 16-bit lanes, the four pixels in one store. Per tap p w / 2^8 (mul_hi of p 2^8 by w,
