@@ -65,6 +65,16 @@ AMBIGUOUS_BEND = 2.0
 RELAX = 1.0
 #: ... while the model moves more than RELAX_ABOVE times its standard error (or CONVERGED_PX)
 RELAX_ABOVE = 3.0
+#: once the chosen run has settled, its lines are grown once more along their bend within
+#: EXTEND_TOL distorted pixels (the detector's ``tol``: 2) and refitted (EXTEND_ROUNDS
+#: times): a line is gathered where the model makes it straight to ``tol``, so it ends
+#: where the model is still wrong by more (building's roof line stops 50 px short of where
+#: the edge goes on, 2-5 px off the fitted line there); grown wider, the ends join the
+#: fit. Only existing lines grow (no new line starts at the wider tolerance: gathered from
+#: scratch within 4 px, arcs of the circles distractor moved the model 1.18 px). None: no
+#: such step
+EXTEND_TOL = 4.0
+EXTEND_ROUNDS = 1
 #: the verdict: held-out straightness at most HELDOUT_GAIN of the uncorrected one
 HELDOUT_GAIN = 0.8
 #: ... lines reaching at least MIN_REACH of the centre-to-corner radius
@@ -362,6 +372,10 @@ def fit_image(image, kind="polynomial", optimize_center=True, params=None, zoom=
     if not runs:
         return _no_lines(edge_sets, model, search, size, kind, n_found, min_lines, timings, t0)
     (fit, arrays, scores, dets, rounds), starts_note = _pick_run(runs, size)
+    for _ in range(EXTEND_ROUNDS if EXTEND_TOL is not None and EXTEND_TOL > det.tol else 0):
+        fit, arrays, scores, dets = _extended(det, edge_sets, search, fitter, full,
+                                              (fit, arrays, scores, dets, rounds), fit_points,
+                                              most, min_lines, timings)
     t1 = time.perf_counter()
     chosen, orders = _choose_order(fitter, arrays, fit.model.center, params, fit.model)
     h_after, h_before = orders[chosen]
@@ -501,6 +515,35 @@ def _alternate(det, edge_sets, model, search, fitter, params, center, first_sear
     timings["extract"] = timings.get("extract", 0.0) + t_ext * 1e3
     timings["fit"] = timings.get("fit", 0.0) + t_fit * 1e3
     return state, n_found
+
+
+def _extended(det, edge_sets, search, fitter, params, run, fit_points, most, min_lines,
+              timings):
+    """(fit, arrays, scores, detections) of ``run`` (the chosen run of :func:`_alternate`)
+    after one more round: the lines of its last extraction grown within EXTEND_TOL under
+    its model (:meth:`LineDetector.extend`) and refitted; the run's own when that leaves
+    fewer than ``min_lines`` lines or no finite model. The round is appended to its rounds."""
+    fit, arrays, scores, dets, rounds = run
+    model = fit.model
+    t1 = time.perf_counter()
+    grown = [Detection(e, model, *det.extend(e, model, d.lines, d.scores, EXTEND_TOL),
+                       search=search) for e, d in zip(edge_sets, dets)]
+    g_arrays, g_scores = _pooled(grown, fit_points, most)
+    timings["extract"] = timings.get("extract", 0.0) + (time.perf_counter() - t1) * 1e3
+    if len(g_arrays) < min_lines:
+        return fit, arrays, scores, dets
+    t1 = time.perf_counter()
+    g_fit, g_arrays, g_scores, dropped = fitter.robust(g_arrays, g_scores, model.center,
+                                                       params, start=model)
+    timings["fit"] = timings.get("fit", 0.0) + (time.perf_counter() - t1) * 1e3
+    if not np.all(np.isfinite(g_fit.model.coeffs)):
+        return fit, arrays, scores, dets
+    rounds.append({"lines": len(g_arrays), "dropped": dropped,
+                   "points": sum(d.n_points for d in grown),
+                   "rms": g_fit.rms_source if g_fit.rms_source is not None else np.nan,
+                   "moved": model_distance(model, g_fit.model, edge_sets[0].size),
+                   "settled": rounds[-1]["settled"], "extended": EXTEND_TOL})
+    return g_fit, g_arrays, g_scores, grown
 
 
 def _relaxed(model, fitted, size, omega=None):

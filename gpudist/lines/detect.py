@@ -212,6 +212,34 @@ class LineDetector:
         lines.sort(key=lambda t: (-t[1], -t[0].size))
         return [np.sort(i) for i, _ in lines], np.array([v for _, v in lines], dtype=np.int64)
 
+    def extend(self, edges, model, lines, scores, tol):
+        """``lines`` (index arrays into ``edges``, with their ``scores``; e.g. of
+        :meth:`extract`) grown along their bend under ``model`` within ``tol`` distorted
+        pixels (:func:`geometry.grow_lines`: across gaps, at either end), then split by
+        polarity, joined and checked for runs as in :meth:`extract`; no new line is started
+        (a wider tolerance gathers the ends of the lines it has, not arcs and clutter as
+        lines of their own). Returns (list of index arrays, scores)."""
+        if not lines:
+            return [], np.zeros(0, dtype=np.int64)
+        c = model.center
+        u, nc, ok = model.correct(edges.points, edges.normals)
+        f = model.magnification(np.hypot(*(edges.points - c).T))
+        ok &= np.isfinite(u).all(axis=1) & np.isfinite(f) & (f > 0)
+        rel = np.where(ok[:, None], u - c, 0.0)
+        scale = np.where(ok, f, 1.0)
+        n_min = self.min_points_for(edges.size)
+        found = [(i[ok[i]], int(v)) for i, v in zip(lines, scores)]
+        found = geometry.grow_lines(rel, nc, ok, [t for t in found if t[0].size >= n_min],
+                                    tol * scale, self.angle_tol, min_points=n_min)
+        found = geometry.split_polarity(nc, found, n_min)
+        if self.join:
+            found = join_lines(rel, nc, found, tol * scale, self.angle_tol)
+        if self.min_run:
+            found = geometry.with_runs(rel, found, self.run_gap * float(np.median(scale[ok])),
+                                       self.min_run)
+        found.sort(key=lambda t: (-t[1], -t[0].size))
+        return [np.sort(i) for i, _ in found], np.array([v for _, v in found], dtype=np.int64)
+
     def detect(self, image, model=None, center=None):
         """:class:`Detection` of ``image``: with ``model`` None, the Hough strength search picks
         a one-parameter division model about ``center`` (default: the image centre) first."""
