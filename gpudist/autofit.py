@@ -65,16 +65,18 @@ AMBIGUOUS_BEND = 2.0
 RELAX = 1.0
 #: ... while the model moves more than RELAX_ABOVE times its standard error (or CONVERGED_PX)
 RELAX_ABOVE = 3.0
-#: once the chosen run has settled, its lines are grown once more along their bend within
-#: EXTEND_TOL distorted pixels (the detector's ``tol``: 2) and refitted (EXTEND_ROUNDS
-#: times): a line is gathered where the model makes it straight to ``tol``, so it ends
-#: where the model is still wrong by more (building's roof line stops 50 px short of where
-#: the edge goes on, 2-5 px off the fitted line there); grown wider, the ends join the
-#: fit. Only existing lines grow (no new line starts at the wider tolerance: gathered from
-#: scratch within 4 px, arcs of the circles distractor moved the model 1.18 px). None: no
-#: such step
+#: once the chosen run has settled, its lines are lengthened at their ends within
+#: EXTEND_TOL distorted pixels (the detector's ``tol`` is 2; :meth:`LineDetector.extend`)
+#: and refitted: a line is gathered where the model makes it straight to ``tol``, so it
+#: ends where the model is still wrong by more, and the fit never sees those ends
+#: (building's roof line stopped 50 px short of where the edge goes on, 2-5 px off its
+#: fitted line there). IPOL's points on building: 1.50 -> 1.42 px (3 px: 1.45, 6 px gathered
+#: from scratch: 1.40 with the corner known to +- 4.3 px only); IPOL 2014/106's
+#: building_1_1 and building_2_1 (one demo's photos, one size; building_2_1 is building)
+#: move their corners 214.6 and 214.2 px, against 222.8 and 213.4 without this step.
+#: Gathered from scratch within 4 px instead (new lines too, points beside a line), arcs
+#: of the circles distractor moved the model 1.18 px. None: no such step
 EXTEND_TOL = 4.0
-EXTEND_ROUNDS = 1
 #: the verdict: held-out straightness at most HELDOUT_GAIN of the uncorrected one
 HELDOUT_GAIN = 0.8
 #: ... lines reaching at least MIN_REACH of the centre-to-corner radius
@@ -304,7 +306,8 @@ def fit_image(image, kind="polynomial", optimize_center=True, params=None, zoom=
     lines far less straight than the others dropped, until the model moves the frame's edge
     by less than CONVERGED_PX or its own standard error (while it moves more than
     RELAX_ABOVE times that, each round's extraction model goes RELAX times the step of the
-    previous fit: :func:`_relaxed`). The model order (``params``
+    previous fit: :func:`_relaxed`); the chosen run's lines are then lengthened at their
+    ends within EXTEND_TOL and refitted (:func:`_extended`). The model order (``params``
     None: k2 alone, or k2 and k4) is chosen by the straightness of held-out lines
     (FOLDS-fold, by line), and the final fit is judged (:attr:`FitResult.determined`, with
     the reason in ``message``): enough lines off the centre and reaching out, held-out
@@ -372,7 +375,7 @@ def fit_image(image, kind="polynomial", optimize_center=True, params=None, zoom=
     if not runs:
         return _no_lines(edge_sets, model, search, size, kind, n_found, min_lines, timings, t0)
     (fit, arrays, scores, dets, rounds), starts_note = _pick_run(runs, size)
-    for _ in range(EXTEND_ROUNDS if EXTEND_TOL is not None and EXTEND_TOL > det.tol else 0):
+    if EXTEND_TOL is not None and EXTEND_TOL > det.tol:
         fit, arrays, scores, dets = _extended(det, edge_sets, search, fitter, full,
                                               (fit, arrays, scores, dets, rounds), fit_points,
                                               most, min_lines, timings)

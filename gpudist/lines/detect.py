@@ -214,11 +214,13 @@ class LineDetector:
 
     def extend(self, edges, model, lines, scores, tol):
         """``lines`` (index arrays into ``edges``, with their ``scores``; e.g. of
-        :meth:`extract`) grown along their bend under ``model`` within ``tol`` distorted
-        pixels (:func:`geometry.grow_lines`: across gaps, at either end), then split by
-        polarity, joined and checked for runs as in :meth:`extract`; no new line is started
-        (a wider tolerance gathers the ends of the lines it has, not arcs and clutter as
-        lines of their own). Returns (list of index arrays, scores)."""
+        :meth:`extract`) lengthened under ``model``: grown along their bend within ``tol``
+        distorted pixels (:func:`geometry.grow_lines`, across gaps), keeping only what they
+        gain beyond either end (:func:`_ends_only`), then split by polarity, joined and
+        checked for runs as in :meth:`extract`. No new line is started and no point is taken
+        beside a line: a wider tolerance there would gather a parallel edge a few pixels off
+        (a window's frame, a sticker beside its cubie) or arcs of a curve as lines.
+        Returns (list of index arrays, scores)."""
         if not lines:
             return [], np.zeros(0, dtype=np.int64)
         c = model.center
@@ -229,8 +231,9 @@ class LineDetector:
         scale = np.where(ok, f, 1.0)
         n_min = self.min_points_for(edges.size)
         found = [(i[ok[i]], int(v)) for i, v in zip(lines, scores)]
-        found = geometry.grow_lines(rel, nc, ok, [t for t in found if t[0].size >= n_min],
-                                    tol * scale, self.angle_tol, min_points=n_min)
+        found = [t for t in found if t[0].size >= n_min]
+        found = _ends_only(rel, found, geometry.grow_lines(rel, nc, ok, found, tol * scale,
+                                                           self.angle_tol, min_points=n_min))
         found = geometry.split_polarity(nc, found, n_min)
         if self.join:
             found = join_lines(rel, nc, found, tol * scale, self.angle_tol)
@@ -250,6 +253,30 @@ class LineDetector:
             model = geometry.division_model(search.center, search.k)
         lines, scores = self.extract(edges, model)
         return Detection(edges=edges, model=model, lines=lines, scores=scores, search=search)
+
+
+def _ends_only(u, before, after):
+    """Each line of ``after`` (grown from ``before``, list of (index array, votes); ``u``
+    the corrected points) less the points it took beside its line of ``before`` (the one
+    it shares most points with): of the points it gained, only those beyond either end of
+    that line along its total-least-squares direction are kept."""
+    owner = np.full(u.shape[0], -1)
+    for m, (idx, _) in enumerate(before):
+        owner[idx] = m
+    out = []
+    for idx, votes in after:
+        held = owner[idx]
+        if not (held >= 0).any():
+            continue
+        m = int(np.bincount(held[held >= 0]).argmax())
+        orig = before[m][0]
+        n, _, _ = geometry.fit_line(u[orig])
+        tdir = np.array([-n[1], n[0]])
+        t0 = u[orig] @ tdir
+        t = u[idx] @ tdir
+        keep = (held == m) | (t < t0.min()) | (t > t0.max())
+        out.append((idx[keep], votes))
+    return out
 
 
 def _every(edges, stride):
