@@ -8,7 +8,7 @@ import pytest
 import gpudist
 from gpudist import LineSet, RadialModel
 from gpudist.fit.fit import CENTER_BOUND
-from gpudist.autofit import fit_image
+from gpudist.autofit import EXTEND_TOL, fit_image
 from gpudist import detect_lines
 from gpudist.lines import LineDetector, write_overlay
 from gpudist.framing import far_radius
@@ -42,6 +42,8 @@ def test_fit_from_pixels_recovers_the_model(synthetic, detector):
     assert res.model is res.fit.model and len(res.lines) >= 10
     assert isinstance(res.lines, LineSet) and res.lines.scores.shape == (len(res.lines),)
     assert "automatic lines" in res.report() and "RMS" in res.report()
+    # the last round lengthened the chosen run's lines at their ends
+    assert res.rounds[-1]["extended"] == EXTEND_TOL
 
 
 def test_fit_with_zoom_keeps_the_shape(synthetic, detector):
@@ -90,6 +92,37 @@ def test_detect_lines_under_a_given_model(synthetic, detector):
     ls = detect_lines(synthetic, model=TRUE, detector=detector)
     assert ls.detection.search is None and ls.detection.model is TRUE
     assert len(ls) >= 10
+
+
+def _edge_points(points, normals, size):
+    """EdgePoints made by hand: (N, 2) positions and unit normals on a (w, h) frame."""
+    from gpudist.lines.edges import EdgePoints
+    pts = np.asarray(points, dtype=np.float64)
+    pixel = np.rint(pts[:, 1]).astype(np.int64) * size[0] + np.rint(pts[:, 0]).astype(np.int64)
+    return EdgePoints(points=pts, normals=np.asarray(normals, dtype=np.float64),
+                      magnitude=np.full(len(pts), 50.0), pixel=pixel, size=size, low=1.0,
+                      high=2.0, sigma=1.5)
+
+
+def test_extend_lengthens_lines_at_their_ends_only(detector):
+    """An edge that jogs 3 px at its end (the end a model not yet right leaves off the
+    line) and a short edge 3 px beside its middle: gathered within 2 px the line holds
+    neither; extended within 4 px it takes the jog beyond its end, not the edge beside it
+    (grown without the end test it took both), and no line starts."""
+    x = np.arange(100.0, 401.0)
+    line = np.column_stack([x, np.full_like(x, 100.0)])                 # points 0-300
+    jog = np.column_stack([np.arange(401.0, 416.0), np.full(15, 103.0)])  # 301-315
+    beside = np.column_stack([np.arange(200.0, 215.0), np.full(15, 97.0)])  # 316-330
+    other = np.column_stack([np.full(200, 500.0), np.arange(100.0, 300.0)])  # 331-530
+    normals = np.vstack([np.tile([0.0, 1.0], (331, 1)), np.tile([1.0, 0.0], (200, 1))])
+    edges = _edge_points(np.vstack([line, jog, beside, other]), normals, SIZE)
+    identity = RadialModel((320.0, 240.0), [1.0])
+    lines, scores = detector.extract(edges, identity)
+    assert [i.tolist() for i in lines] == [list(range(301)), list(range(331, 531))]
+    longer, longer_scores = detector.extend(edges, identity, lines, scores, tol=4.0)
+    assert [i.tolist() for i in longer] == [list(range(316)), list(range(331, 531))]
+    assert longer_scores.tolist() == scores.tolist()
+    assert detector.extend(edges, identity, [], np.zeros(0, np.int64), tol=4.0)[0] == []
 
 
 def test_model_undefined_at_every_point_gives_no_line(synthetic, detector):
@@ -158,10 +191,13 @@ def test_bad_options(synthetic, detector):
 #: (folder, image, bound on the RMS straightness after the fit (undistorted pixels, k0 = 1),
 #: the verdict: True / False, or None where it is not held (chicago: a wrong model; its
 #: corrections are judged on IPOL's points by bench/bench_autofit.py))
+#: (lines lengthened at their ends, autofit.EXTEND_TOL, reach where two coefficients straighten
+#: them less: building_1_1 0.72 -> 1.08 px, chicago 0.97 -> 1.49 px; the others stay below 1)
 REAL = [("images_ipol106", name, 1.0, True) for name in
-        ("building_1_1.png", "building_2_1.png", "pattern_1.png", "pattern_2.png")]
-REAL += [("lines_ipol130", "building.png", 1.0, True), ("lines_ipol130", "rubiks.png", 1.0, True),
-         ("lines_ipol130", "chicago.png", 1.0, None),
+        ("building_2_1.png", "pattern_1.png", "pattern_2.png")]
+REAL += [("images_ipol106", "building_1_1.png", 1.2, True),
+         ("lines_ipol130", "building.png", 1.0, True), ("lines_ipol130", "rubiks.png", 1.0, True),
+         ("lines_ipol130", "chicago.png", 1.6, None),
          ("images_ipol2010", "calibration_pattern.png", 0.2, True)]
 # weakly distorted, or lines that a two-coefficient model does not quite straighten: the
 # corner correction is known to a few pixels only, and the verdict says so
