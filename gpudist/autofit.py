@@ -140,7 +140,9 @@ class ImageFit:
         for i, r in enumerate(self.rounds):
             head.append(f"  round {i}: {r['lines']} lines ({r['dropped']} dropped as not "
                         f"straight), {r['points']} points, RMS {r['rms']:.4f} source px, "
-                        f"model moved {r['moved']:.2f} px")
+                        f"model moved {r['moved']:.2f} px"
+                        + (f"; lines lengthened at their ends within {r['extended']:g} px"
+                           if r.get("extended") else ""))
         for order, v in self.orders.items():
             head.append(f"  order k{', k'.join(map(str, order))}: held-out RMS {v:.4f} "
                         f"source px")

@@ -44,6 +44,7 @@ def test_fit_from_pixels_recovers_the_model(synthetic, detector):
     assert "automatic lines" in res.report() and "RMS" in res.report()
     # the last round lengthened the chosen run's lines at their ends
     assert res.rounds[-1]["extended"] == EXTEND_TOL
+    assert f"lengthened at their ends within {EXTEND_TOL:g} px" in res.report()
 
 
 def test_fit_with_zoom_keeps_the_shape(synthetic, detector):
