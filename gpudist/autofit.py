@@ -65,6 +65,18 @@ AMBIGUOUS_BEND = 2.0
 RELAX = 1.0
 #: ... while the model moves more than RELAX_ABOVE times its standard error (or CONVERGED_PX)
 RELAX_ABOVE = 3.0
+#: once the chosen run has settled, its lines are lengthened at their ends within
+#: EXTEND_TOL distorted pixels (the detector's ``tol`` is 2; :meth:`LineDetector.extend`)
+#: and refitted: a line is gathered where the model makes it straight to ``tol``, so it
+#: ends where the model is still wrong by more, and the fit never sees those ends
+#: (building's roof line stopped 50 px short of where the edge goes on, 2-5 px off its
+#: fitted line there). IPOL's points on building: 1.50 -> 1.42 px (3 px: 1.45, 6 px gathered
+#: from scratch: 1.40 with the corner known to +- 4.3 px only); IPOL 2014/106's
+#: building_1_1 and building_2_1 (one demo's photos, one size; building_2_1 is building)
+#: move their corners 214.6 and 214.2 px, against 222.8 and 213.4 without this step.
+#: Gathered from scratch within 4 px instead (new lines too, points beside a line), arcs
+#: of the circles distractor moved the model 1.18 px. None: no such step
+EXTEND_TOL = 4.0
 #: the verdict: held-out straightness at most HELDOUT_GAIN of the uncorrected one
 HELDOUT_GAIN = 0.8
 #: ... lines reaching at least MIN_REACH of the centre-to-corner radius
@@ -128,7 +140,9 @@ class ImageFit:
         for i, r in enumerate(self.rounds):
             head.append(f"  round {i}: {r['lines']} lines ({r['dropped']} dropped as not "
                         f"straight), {r['points']} points, RMS {r['rms']:.4f} source px, "
-                        f"model moved {r['moved']:.2f} px")
+                        f"model moved {r['moved']:.2f} px"
+                        + (f"; lines lengthened at their ends within {r['extended']:g} px"
+                           if r.get("extended") else ""))
         for order, v in self.orders.items():
             head.append(f"  order k{', k'.join(map(str, order))}: held-out RMS {v:.4f} "
                         f"source px")
@@ -294,7 +308,8 @@ def fit_image(image, kind="polynomial", optimize_center=True, params=None, zoom=
     lines far less straight than the others dropped, until the model moves the frame's edge
     by less than CONVERGED_PX or its own standard error (while it moves more than
     RELAX_ABOVE times that, each round's extraction model goes RELAX times the step of the
-    previous fit: :func:`_relaxed`). The model order (``params``
+    previous fit: :func:`_relaxed`); the chosen run's lines are then lengthened at their
+    ends within EXTEND_TOL and refitted (:func:`_extended`). The model order (``params``
     None: k2 alone, or k2 and k4) is chosen by the straightness of held-out lines
     (FOLDS-fold, by line), and the final fit is judged (:attr:`FitResult.determined`, with
     the reason in ``message``): enough lines off the centre and reaching out, held-out
@@ -362,6 +377,10 @@ def fit_image(image, kind="polynomial", optimize_center=True, params=None, zoom=
     if not runs:
         return _no_lines(edge_sets, model, search, size, kind, n_found, min_lines, timings, t0)
     (fit, arrays, scores, dets, rounds), starts_note = _pick_run(runs, size)
+    if EXTEND_TOL is not None and EXTEND_TOL > det.tol:
+        fit, arrays, scores, dets = _extended(det, edge_sets, search, fitter, full,
+                                              (fit, arrays, scores, dets, rounds), fit_points,
+                                              most, min_lines, timings)
     t1 = time.perf_counter()
     chosen, orders = _choose_order(fitter, arrays, fit.model.center, params, fit.model)
     h_after, h_before = orders[chosen]
@@ -501,6 +520,35 @@ def _alternate(det, edge_sets, model, search, fitter, params, center, first_sear
     timings["extract"] = timings.get("extract", 0.0) + t_ext * 1e3
     timings["fit"] = timings.get("fit", 0.0) + t_fit * 1e3
     return state, n_found
+
+
+def _extended(det, edge_sets, search, fitter, params, run, fit_points, most, min_lines,
+              timings):
+    """(fit, arrays, scores, detections) of ``run`` (the chosen run of :func:`_alternate`)
+    after one more round: the lines of its last extraction grown within EXTEND_TOL under
+    its model (:meth:`LineDetector.extend`) and refitted; the run's own when that leaves
+    fewer than ``min_lines`` lines or no finite model. The round is appended to its rounds."""
+    fit, arrays, scores, dets, rounds = run
+    model = fit.model
+    t1 = time.perf_counter()
+    grown = [Detection(e, model, *det.extend(e, model, d.lines, d.scores, EXTEND_TOL),
+                       search=search) for e, d in zip(edge_sets, dets)]
+    g_arrays, g_scores = _pooled(grown, fit_points, most)
+    timings["extract"] = timings.get("extract", 0.0) + (time.perf_counter() - t1) * 1e3
+    if len(g_arrays) < min_lines:
+        return fit, arrays, scores, dets
+    t1 = time.perf_counter()
+    g_fit, g_arrays, g_scores, dropped = fitter.robust(g_arrays, g_scores, model.center,
+                                                       params, start=model)
+    timings["fit"] = timings.get("fit", 0.0) + (time.perf_counter() - t1) * 1e3
+    if not np.all(np.isfinite(g_fit.model.coeffs)):
+        return fit, arrays, scores, dets
+    rounds.append({"lines": len(g_arrays), "dropped": dropped,
+                   "points": sum(d.n_points for d in grown),
+                   "rms": g_fit.rms_source if g_fit.rms_source is not None else np.nan,
+                   "moved": model_distance(model, g_fit.model, edge_sets[0].size),
+                   "settled": rounds[-1]["settled"], "extended": EXTEND_TOL})
+    return g_fit, g_arrays, g_scores, grown
 
 
 def _relaxed(model, fitted, size, omega=None):
