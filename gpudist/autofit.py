@@ -543,11 +543,12 @@ def _extended(det, edge_sets, search, fitter, params, run, fit_points, most, min
     timings["fit"] = timings.get("fit", 0.0) + (time.perf_counter() - t1) * 1e3
     if not np.all(np.isfinite(g_fit.model.coeffs)):
         return fit, arrays, scores, dets
+    moved = model_distance(model, g_fit.model, edge_sets[0].size)
     rounds.append({"lines": len(g_arrays), "dropped": dropped,
                    "points": sum(d.n_points for d in grown),
                    "rms": g_fit.rms_source if g_fit.rms_source is not None else np.nan,
-                   "moved": model_distance(model, g_fit.model, edge_sets[0].size),
-                   "settled": rounds[-1]["settled"], "extended": EXTEND_TOL})
+                   "moved": moved, "extended": EXTEND_TOL,
+                   "settled": moved < max(CONVERGED_PX, SETTLE_STD * g_fit.corner_shift_std)})
     return g_fit, g_arrays, g_scores, grown
 
 

@@ -467,8 +467,10 @@ __kernel void remap_taps(__global const PIXEL_T *src, const int w_src, const int
  * pack_weights: once per map, per output pixel: pack_taps's offset (-1 where the footprint is
  * not inside) and the bilinear weights of its four taps in units of 2^-15, from the exact
  * float32 fractions (tx, ty): w01 = rint(tx (1 - ty) 2^15), w10 = rint((1 - tx) ty 2^15),
- * w11 = rint(tx ty 2^15), w00 = 2^15 - w01 - w10 - w11 (>= 0; the four sum to 2^15: a flat
- * frame stays flat). The source point is not rounded (OpenCV's maps round it to 1/32 px):
+ * w11 = rint(tx ty 2^15), w00 = max(2^15 - w01 - w10 - w11, 0): the four sum to 2^15, or to
+ * 2^15 + 1 where the other three's roundings overshoot by one (then w00 is 0), and a flat frame
+ * stays flat (k 2^15 + k + 67 < (k + 1) 2^15 in the blend below, for every level k <= 255;
+ * checked in tests). The source point is not rounded (OpenCV's maps round it to 1/32 px):
  * only each weight is, once, to 2^-15.
  * remap_u8_block: U8_BLOCK = 4 consecutive output pixels of a row per work-item: their offsets
  * and weights in vector loads, each pixel's two footprint rows in two 8-byte loads, the blend

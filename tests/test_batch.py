@@ -212,3 +212,30 @@ def test_jobs_default_to_a_local_cluster_or_processes_without_dask(monkeypatch):
     with pytest.raises(ValueError, match="cluster: expected one of local, processes"):
         with open_client(2, cluster="slurm"):
             pass
+
+
+class _Handshake:
+    """Stands in for distributed's Client where its handshake assertion fails the first
+    ``fails`` connections (the race CONNECT_TRIES names cannot be provoked on purpose)."""
+
+    def __init__(self, fails, error=AssertionError):
+        self.fails, self.error, self.calls = fails, error, 0
+
+    def Client(self, address):
+        self.calls += 1
+        if self.calls <= self.fails:
+            raise self.error()
+        return ("client", address)
+
+
+def test_connecting_to_a_scheduler_is_retried_only_on_the_handshake_assertion():
+    from gpudist.batch import schedule
+    ok = _Handshake(fails=schedule.CONNECT_TRIES - 1)
+    assert schedule._connect(ok, "tcp://x:1") == ("client", "tcp://x:1")
+    assert ok.calls == schedule.CONNECT_TRIES
+    with pytest.raises(AssertionError):
+        schedule._connect(_Handshake(fails=schedule.CONNECT_TRIES), "tcp://x:1")
+    refused = _Handshake(fails=1, error=OSError)
+    with pytest.raises(OSError):
+        schedule._connect(refused, "tcp://x:1")
+    assert refused.calls == 1

@@ -68,6 +68,7 @@ def test_worker_killed_mid_clip_is_retried_without_partial_output(shared_data, t
         rows = undistort_files(files, out, model, client=client,
                                callback=functools.partial(kill_first_attempt, str(marker)))
         model.save(tmp_path / "model.json")
+        client.wait_for_workers(2, timeout=60)      # the killed worker restarted
         rc = main(["undistort", str(files[0]), str(files[1]), "-m", str(tmp_path / "model.json"),
                    "-o", str(tmp_path / "cli"), "--scheduler", client.scheduler.address, "-q"])
         assert rc == EXIT_OK and sorted(p.name for p in (tmp_path / "cli").iterdir()) == \

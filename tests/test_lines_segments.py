@@ -54,6 +54,23 @@ def test_batched_parabola_residuals_match_the_exact_fit():
         assert np.array_equal((m <= sin_tol)[close], along[close])
 
 
+def test_a_union_without_direction_is_left_to_the_exact_test(monkeypatch):
+    """Two crosses of four points at one place: their union's scatter is isotropic, so its
+    line's direction is rounding (the per-set fit may take the other axis)."""
+    cross = np.array([[1.0, 0.0], [0.0, 1.0], [-1.0, 0.0], [0.0, -1.0]])
+    c, s = np.cos(0.4), np.sin(0.4)
+    p = np.vstack([cross, cross @ np.array([[c, -s], [s, c]]).T]) * 0.3 + [231.0, -149.5]
+    nc = np.tile([0.0, 1.0], (8, 1))
+    counts = np.array([8])
+    _, _, ok = segments.parabola_residuals(p, nc, segments.segment_starts(counts), counts)
+    assert not ok[0]
+    lines = [(np.arange(4), 4), (np.arange(4, 8), 4)]
+    fast = join.join_lines(p, nc, lines, 1.0)
+    monkeypatch.setattr(join, "_may_join", lambda *args: {})
+    assert [i.tolist() for i, _ in fast] == [i.tolist() for i, _ in join.join_lines(
+        p, nc, lines, 1.0)]
+
+
 def test_degenerate_set_is_flagged_not_trusted():
     """Three points at one place: the normal equations of the parabola are singular."""
     p = np.array([[5.0, 2.0], [5.0, 2.0], [5.0, 2.0]])
@@ -65,14 +82,15 @@ def test_degenerate_set_is_flagged_not_trusted():
 
 @pytest.mark.parametrize("seed", [21, 22])
 def test_join_lines_is_the_same_without_the_pair_pre_test(monkeypatch, seed):
-    """Pieces of bent lines, some continuing each other, some parallel a few pixels apart."""
+    """Pieces of bent lines, some continuing each other, one per row parallel 3 px beside
+    them (a pair the pre-test skips)."""
     rng = np.random.default_rng(seed)
     parts = []
     for row in range(6):
         curve, off = rng.uniform(-3e-4, 3e-4), 60.0 * row + rng.uniform(0, 3)
-        for a in (-300, -120, 60, 240):
+        for a, shift in ((-300, 0.0), (-120, 0.0), (60, 0.0), (240, 0.0), (-40, 3.0)):
             t = np.linspace(a, a + rng.uniform(40, 120), int(rng.integers(30, 90)))
-            v = off + curve * t ** 2 + rng.normal(0, 0.2, t.size)
+            v = off + shift + curve * t ** 2 + rng.normal(0, 0.2, t.size)
             slope = 2 * curve * t
             nrm = np.column_stack([-slope, np.ones_like(t)]) / np.hypot(slope, 1)[:, None]
             parts.append((np.column_stack([t, v]), nrm))
@@ -80,9 +98,15 @@ def test_join_lines_is_the_same_without_the_pair_pre_test(monkeypatch, seed):
     nc = np.concatenate([n for _, n in parts])
     ends = np.cumsum([0] + [len(p) for p, _ in parts])
     lines = [(np.arange(a, b), 5) for a, b in zip(ends[:-1], ends[1:])]
+    exact = join._across_one_parabola
+    calls = []
+    monkeypatch.setattr(join, "_across_one_parabola",
+                        lambda *args: calls.append(1) or exact(*args))
     fast = join.join_lines(u, nc, lines, 1.0)
+    n_fast = len(calls)
     monkeypatch.setattr(join, "_may_join", lambda *args: {})     # every pair tested exactly
     slow = join.join_lines(u, nc, lines, 1.0)
     assert 2 <= len(fast) < len(lines)                           # some joined, not all
+    assert n_fast < len(calls) - n_fast                          # the pre-test skipped some
     assert [v for _, v in fast] == [v for _, v in slow]
     assert all(np.array_equal(a, b) for (a, _), (b, _) in zip(fast, slow))

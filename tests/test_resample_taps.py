@@ -127,3 +127,22 @@ def test_u8_block_is_within_three_hundredths_of_a_level_before_rounding(channels
     assert np.abs(out.astype(np.int64) - ref.to_dtype(exact, np.uint8)).max() <= 1
     off = ref.pack_taps(pts, size, "linear", channels)[0]
     assert 0.3 < (off >= 0).mean() < 0.95                 # both branches, in the same blocks
+
+
+@pytest.mark.parametrize("channels", [3, 4])
+def test_u8_block_keeps_a_flat_frame_flat(channels, rng, device):
+    """Every level k of a flat frame comes back as k wherever the footprint is inside, also
+    where pack_weights's four weights sum to 2^15 + 1 (kernels/remap.cl, pack_weights)."""
+    size = (1023, 12)
+    pts = _below_integers(rng, size)
+    # fractions whose three rounded weights overshoot 2^15 (found by a search)
+    pts[1, :3] = 1.0 + np.array([[0.999950110912323, 0.9776031374931335],
+                                 [0.9974473714828491, 0.9988187551498413],
+                                 [0.9782819747924805, 0.9998865127563477]], np.float32)
+    res = _resampler_on(pts, "linear", device)
+    inside = ref.pack_taps(pts, size, "linear", channels)[0].reshape(size[1], size[0]) >= 0
+    wts = ref.pack_weights(pts, size, channels)[1].reshape(-1, 4).astype(np.int64)
+    assert (wts.sum(axis=1)[inside.ravel()] == 2**15 + 1).any()        # the case is there
+    for level in (0, 1, 127, 128, 254, 255):
+        frame = np.full((size[1], size[0], channels), level, dtype=np.uint8)
+        assert (res(frame)[inside] == level).all()

@@ -14,6 +14,11 @@ from .worker import FRAMES_TOPIC, dask_task, run_file
 
 #: how a batch with --jobs > 1 runs when no --cluster or --scheduler is given
 CLUSTERS = ("local", "processes")
+#: tries at connecting to an existing scheduler: distributed's Client asserts that the
+#: scheduler's first batch of messages holds only "stream-start", and a message for every
+#: client sent within the same 2 ms (seen while a worker of the cluster was being restarted)
+#: fails that assertion; a second connection does not meet it
+CONNECT_TRIES = 3
 
 
 def worker_env(jobs):
@@ -56,7 +61,7 @@ def open_client(jobs=1, scheduler=None, cluster=None, threads=2):
     else:
         distributed = require("distributed", "a batch on Dask")
         if kind == "scheduler":
-            with distributed.Client(scheduler) as client:
+            with _connect(distributed, scheduler) as client:
                 yield client
             return
         import dask
@@ -68,6 +73,18 @@ def open_client(jobs=1, scheduler=None, cluster=None, threads=2):
                                          env=worker_env(jobs)) as lc, \
                 distributed.Client(lc) as client:
             yield client
+
+
+def _connect(distributed, scheduler, tries=CONNECT_TRIES):
+    """A Client of ``scheduler``, retried up to ``tries`` times where distributed's handshake
+    asserts (CONNECT_TRIES); any other error, or the last try's, is raised."""
+    for attempt in range(tries):
+        try:
+            return distributed.Client(scheduler)
+        except AssertionError:
+            if attempt == tries - 1:
+                raise
+            time.sleep(0.1 * (attempt + 1))
 
 
 def _task_error(src, dst, exc):

@@ -14,10 +14,16 @@ def segment_starts(counts):
     return np.concatenate([[0], np.cumsum(counts)[:-1]]).astype(np.int64)
 
 
-def fit_line_segments(p, starts, counts):
+#: a segment whose scatter's two eigenvalues differ by less than this share of their sum has
+#: no direction to rounding: the per-set fit, summing in another order, may take the other axis
+DIRECTION_GAP_MIN = 1e-6
+
+
+def fit_line_segments(p, starts, counts, gaps=False):
     """Total-least-squares line of each segment of the points ``p`` (M, 2): (unit normals
     (S, 2), offsets rho (S,)) with n . x = rho, the normal signed as
-    :func:`gpudist.lines.geometry.smallest_axis` signs it."""
+    :func:`gpudist.lines.geometry.smallest_axis` signs it; with ``gaps`` also the relative
+    eigen gap (l1 - l0) / (l1 + l0) of each segment's scatter (S,) (0: no direction)."""
     cnt = counts.astype(np.float64)
     seg = np.repeat(np.arange(counts.size), counts)
     mean = np.add.reduceat(p, starts, axis=0) / cnt[:, None]
@@ -38,7 +44,11 @@ def fit_line_segments(p, starts, counts):
     sign = np.where(np.where(np.abs(v0) >= np.abs(v1), v0, v1) > 0, -1.0, 1.0)
     sign = np.where(flat, 1.0, sign)
     n = np.column_stack([v0 * sign, v1 * sign])
-    return n, np.sum(n * mean, axis=1)
+    if not gaps:
+        return n, np.sum(n * mean, axis=1)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        gap = 2.0 * np.hypot(0.5 * (a - c), b) / (a + c)
+    return n, np.sum(n * mean, axis=1), np.where(np.isfinite(gap), gap, 0.0)
 
 
 def parabola_residuals(p, nc, starts, counts):
@@ -46,9 +56,10 @@ def parabola_residuals(p, nc, starts, counts):
     s + c s^2 fitted to its segment in the frame of the segment's line (t along it, v across,
     s = (t - t0) / half over the segment's span), and the sine of the angle between its
     normal ``nc`` (M, 2) and the parabola's there; and per segment whether the normal
-    equations were well conditioned (False: the residuals of that segment are not to be
-    trusted). Returns ((M,), (M,), (S,) bool)."""
-    n, rho = fit_line_segments(p, starts, counts)
+    equations were well conditioned and its line's direction determined (relative eigen gap
+    above DIRECTION_GAP_MIN; False: the residuals of that segment are not to be trusted).
+    Returns ((M,), (M,), (S,) bool)."""
+    n, rho, gap = fit_line_segments(p, starts, counts, gaps=True)
     seg = np.repeat(np.arange(counts.size), counts)
     ns = n[seg]
     t = p[:, 1] * ns[:, 0] - p[:, 0] * ns[:, 1]                 # along: (-n1, n0) . p
@@ -68,7 +79,7 @@ def parabola_residuals(p, nc, starts, counts):
     tx, ty = -ns[:, 1], ns[:, 0]
     pn0, pn1 = (ns[:, 0] - slope * tx) / root, (ns[:, 1] - slope * ty) / root
     sin_d = np.abs(nc[:, 0] * pn1 - nc[:, 1] * pn0)
-    return across, sin_d, ok & np.isfinite(coef).all(axis=1)
+    return across, sin_d, ok & np.isfinite(coef).all(axis=1) & (gap > DIRECTION_GAP_MIN)
 
 
 def _solve_spd3_batched(g0, g1, g2, g3, g4, r0, r1, r2, rel=1e-9):
