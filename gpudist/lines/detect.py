@@ -163,16 +163,10 @@ class LineDetector:
         grow = self.grow if grow is None else grow
         if len(edges) == 0:
             return [], np.zeros(0, dtype=np.int64)
-        u, nc, ok = model.correct(edges.points, edges.normals)
-        c = model.center
-        rel = u - c
-        # local magnification of the model: distances are compared in distorted pixels
-        f = model.magnification(np.hypot(*(edges.points - c).T))
-        ok &= np.isfinite(rel).all(axis=1) & np.isfinite(f) & (f > 0)
+        rel, nc, ok, scale = _corrected(edges, model)
         if not ok.any():                 # the model is undefined at every edge point
             return [], np.zeros(0, dtype=np.int64)
-        rel = np.where(ok[:, None], rel, 0.0)
-        scale = np.where(ok, f, 1.0)
+        c = model.center
         # rho spans the corrected frame (its farthest corner; a point beyond it, possible only
         # where the model folds, is left out), at most 10 r_max: the accumulator stays bounded
         rc = np.hypot(*(model.undistort_points(frame_corners(edges.size)) - c).T)
@@ -199,13 +193,20 @@ class LineDetector:
             lines = geometry.grow_lines(rel, nc, ok, lines, tol * scale, self.angle_tol,
                                         min_points=self.min_points_for(edges.size),
                                         angles=angles)
-        lines = geometry.split_polarity(nc, lines, self.min_points_for(edges.size))
+        span = self.min_span * float(np.hypot(*edges.size))
+        return self._finished(rel, nc, ok, scale, lines, tol, self.min_points_for(edges.size),
+                              span)
+
+    def _finished(self, rel, nc, ok, scale, lines, tol, n_min, span):
+        """The last steps of :meth:`extract` and :meth:`extend` on ``lines`` (list of (index
+        array, votes)): split by polarity, pieces joined (``join``), lines shorter than
+        ``span`` distorted pixels (0: none) or without a run of ``min_run`` points dropped,
+        strongest first. Returns (list of index arrays, scores)."""
+        lines = geometry.split_polarity(nc, lines, n_min)
         if self.join:
             lines = join_lines(rel, nc, lines, tol * scale, self.angle_tol)
-        if self.min_span:
-            diag = float(np.hypot(*edges.size))
-            lines = geometry.spanning(rel, lines, self.min_span * diag
-                                      * float(np.median(scale[ok])))
+        if span:
+            lines = geometry.spanning(rel, lines, span * float(np.median(scale[ok])))
         if self.min_run:
             lines = geometry.with_runs(rel, lines, self.run_gap * float(np.median(scale[ok])),
                                        self.min_run)
@@ -223,25 +224,13 @@ class LineDetector:
         Returns (list of index arrays, scores)."""
         if not lines:
             return [], np.zeros(0, dtype=np.int64)
-        c = model.center
-        u, nc, ok = model.correct(edges.points, edges.normals)
-        f = model.magnification(np.hypot(*(edges.points - c).T))
-        ok &= np.isfinite(u).all(axis=1) & np.isfinite(f) & (f > 0)
-        rel = np.where(ok[:, None], u - c, 0.0)
-        scale = np.where(ok, f, 1.0)
+        rel, nc, ok, scale = _corrected(edges, model)
         n_min = self.min_points_for(edges.size)
         found = [(i[ok[i]], int(v)) for i, v in zip(lines, scores)]
         found = [t for t in found if t[0].size >= n_min]
         found = _ends_only(rel, found, geometry.grow_lines(rel, nc, ok, found, tol * scale,
                                                            self.angle_tol, min_points=n_min))
-        found = geometry.split_polarity(nc, found, n_min)
-        if self.join:
-            found = join_lines(rel, nc, found, tol * scale, self.angle_tol)
-        if self.min_run:
-            found = geometry.with_runs(rel, found, self.run_gap * float(np.median(scale[ok])),
-                                       self.min_run)
-        found.sort(key=lambda t: (-t[1], -t[0].size))
-        return [np.sort(i) for i, _ in found], np.array([v for _, v in found], dtype=np.int64)
+        return self._finished(rel, nc, ok, scale, found, tol, n_min, 0.0)
 
     def detect(self, image, model=None, center=None):
         """:class:`Detection` of ``image``: with ``model`` None, the Hough strength search picks
@@ -253,6 +242,18 @@ class LineDetector:
             model = geometry.division_model(search.center, search.k)
         lines, scores = self.extract(edges, model)
         return Detection(edges=edges, model=model, lines=lines, scores=scores, search=search)
+
+
+def _corrected(edges, model):
+    """(rel, nc, ok, scale): the edge points corrected under ``model``, relative to its
+    centre (0 where not ``ok``), their normals there, whether the model is defined at each,
+    and its local magnification there (1 where not ``ok``): distances are compared in
+    distorted pixels, corrected distances divided by it."""
+    u, nc, ok = model.correct(edges.points, edges.normals)
+    rel = u - model.center
+    f = model.magnification(np.hypot(*(edges.points - model.center).T))
+    ok &= np.isfinite(rel).all(axis=1) & np.isfinite(f) & (f > 0)
+    return np.where(ok[:, None], rel, 0.0), nc, ok, np.where(ok, f, 1.0)
 
 
 def _ends_only(u, before, after):

@@ -450,13 +450,18 @@ def _grow_once(u, nc, owner, m, idx, sin_tol, angle_tol_deg, reach, index):
     held = owner[cand]
     cand = cand[(held == m) | (held == -1)]
     s = ((u[cand] @ tdir) - t0) / half
-    # the parabola's normal at s: (-(b + 2 c s) / half, 1) in the (t, v) frame
-    slope = (b + 2.0 * c * s) / half
-    root = np.sqrt(1.0 + slope ** 2)
-    pn0, pn1 = (n0 - slope * d0) / root, (n1 - slope * d1) / root
-    nc_c = nc[cand]
-    sin_d = np.abs(nc_c[:, 0] * pn1 - nc_c[:, 1] * pn0)
+    sin_d = parabola_normal_sine(nc[cand], (n0, n1), (d0, d1), (b + 2.0 * c * s) / half)
     return np.sort(cand[sin_d <= sin_tol])
+
+
+def parabola_normal_sine(nc, n, tdir, slope):
+    """|sin| of the angle between each normal of ``nc`` (M, 2) and the normal of a parabola
+    v(t) in the frame of a line (unit normal ``n``, direction ``tdir``, each a pair of floats
+    or of (M,) arrays) where its slope dv/dt is ``slope`` (M,): that normal is (n - slope
+    tdir) / sqrt(1 + slope^2)."""
+    root = np.sqrt(1.0 + slope ** 2)
+    pn0, pn1 = (n[0] - slope * tdir[0]) / root, (n[1] - slope * tdir[1]) / root
+    return np.abs(nc[:, 0] * pn1 - nc[:, 1] * pn0)
 
 
 def spanning(u, lines, min_span):

@@ -5,7 +5,7 @@ every edge point on the same straight scene line, however far apart).
 import numpy as np
 
 from . import segments
-from .geometry import _parabola, fit_line
+from .geometry import _parabola, fit_line, parabola_normal_sine
 
 #: pieces whose chords turn by more than this (degrees) are never one line
 JOIN_TURN_DEG = 10.0
@@ -33,10 +33,7 @@ def _parabola_fit(p, nc, sin_tol):
     s = (t - t0) / half
     a, b, c = _parabola(s, v)
     across = v - (a + s * (b + c * s))
-    slope = (b + 2.0 * c * s) / half
-    pn = (n[None, :] - slope[:, None] * tdir[None, :]) / np.sqrt(1.0 + slope ** 2)[:, None]
-    sin_d = np.abs(nc[:, 0] * pn[:, 1] - nc[:, 1] * pn[:, 0])
-    return across, sin_d <= sin_tol
+    return across, parabola_normal_sine(nc, n, tdir, (b + 2.0 * c * s) / half) <= sin_tol
 
 
 def join_lines(u, nc, lines, tol, angle_tol_deg=3.0):

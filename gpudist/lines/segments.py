@@ -8,6 +8,8 @@ to skip work whose outcome they decide with a margin, and run the per-set functi
 """
 import numpy as np
 
+from .geometry import parabola_normal_sine
+
 
 def segment_starts(counts):
     """Start of each segment in the concatenation of segments of ``counts`` (all > 0)."""
@@ -74,11 +76,7 @@ def parabola_residuals(p, nc, starts, counts):
     coef, ok = _solve_spd3_batched(g0, g1, g2, g3, g4, r0, r1, r2)
     a, b, c = (coef[:, i][seg] for i in range(3))
     across = v - (a + s * (b + c * s))
-    slope = (b + 2.0 * c * s) / half[seg]
-    root = np.sqrt(1.0 + slope ** 2)
-    tx, ty = -ns[:, 1], ns[:, 0]
-    pn0, pn1 = (ns[:, 0] - slope * tx) / root, (ns[:, 1] - slope * ty) / root
-    sin_d = np.abs(nc[:, 0] * pn1 - nc[:, 1] * pn0)
+    sin_d = parabola_normal_sine(nc, ns.T, (-ns[:, 1], ns[:, 0]), (b + 2.0 * c * s) / half[seg])
     return across, sin_d, ok & np.isfinite(coef).all(axis=1) & (gap > DIRECTION_GAP_MIN)
 
 

@@ -39,10 +39,10 @@ class ThreadBudget:
         undistort 25-30 ms (10-14 ms since remap_plane_block), x264 veryfast 55 ms. The
         encoder, the stage that bounds the pipeline (busy 94% of the wall time), gets what
         x264 takes alone: 1.5 threads per core (its frame threads wait on each other's
-        reference rows). The device stage is
-        serial (frames in order, two in flight), so its kernels should end as soon as
-        possible: PoCL keeps a worker per core, idle workers sleep; with one worker the stage
-        held the encoder up (its share of the wall time rose from about 50% to about 80%).
+        reference rows). The device stage is serial (frames in order, two in flight), so its
+        kernels should end as soon as possible: PoCL keeps a worker per core, idle workers
+        sleep; with one worker the stage held the encoder up (its share of the wall time rose
+        from about 50% to about 80%).
         The decoder, the lightest stage, gets half the cores, not FFmpeg's cores + 1 frame
         threads (one thread keeps up: busy 44% of the wall time).
         """
