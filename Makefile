@@ -5,13 +5,25 @@ VENV   := .venv
 PY     := $(VENV)/bin/python
 STAMP  := $(VENV)/.installed
 
-.PHONY: venv test test-slow demo bench clean
+.PHONY: venv test test-slow demo bench clean system-pocl
 
 $(STAMP): pyproject.toml setup.py Makefile
 	@test -x $(PY) || $(PYTHON) -m venv $(VENV)
 	$(PY) -m pip install -q --upgrade pip
 	$(PY) -m pip install -q -e ".[all]"
+	@$(PY) -m gpudist devices --check > /dev/null 2>&1 || $(MAKE) --no-print-directory system-pocl
 	@touch $(STAMP)
+
+# The PoCL of the pyopencl wheel carries LLVM 14, which does not know recent CPUs (AMD family
+# 26: every build fails with "unknown target CPU 'generic'"); the system's PoCL (Debian's
+# targets a named kernel-library CPU) then serves, installed here where apt-get may run.
+system-pocl:
+	@echo "the PoCL of the pyopencl wheel cannot build kernels on this CPU; installing the system's (pocl-opencl-icd)"
+	@SUDO=; [ "$$(id -u)" = 0 ] || SUDO="sudo -n"; export DEBIAN_FRONTEND=noninteractive; \
+	command -v apt-get > /dev/null || { echo "no apt-get here: install PoCL for this system by hand"; exit 1; }; \
+	$$SUDO apt-get install -y -q pocl-opencl-icd > /dev/null 2>&1 || \
+	{ $$SUDO apt-get update -q > /dev/null && $$SUDO apt-get install -y -q pocl-opencl-icd > /dev/null; }
+	$(PY) -m gpudist devices --check
 
 venv: $(STAMP)
 

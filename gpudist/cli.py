@@ -13,7 +13,7 @@ _OVERWRITE_HELP = "replace existing output files (an input is never written)"
 
 
 def _cmd_devices(args):
-    from .cl.device import choose_device, list_devices
+    from .cl.device import check_device, choose_device, list_devices
     devices = list_devices()
     if not devices:
         print("no OpenCL device found")
@@ -29,6 +29,13 @@ def _cmd_devices(args):
     if chosen is None:
         return 2
     print(f"gpudist uses [{chosen.spec}] (override with GPUDIST_DEVICE=P:D or a name)")
+    if args.check:
+        failure = check_device(chosen)
+        if failure:
+            print(f"gpudist devices: [{chosen.spec}] cannot run gpudist's kernels: {failure}",
+                  file=sys.stderr)
+            return 1
+        print(f"[{chosen.spec}] built and ran a float64 test kernel")
     return 0
 
 
@@ -578,6 +585,9 @@ def build_parser():
     sub = parser.add_subparsers(dest="verb", required=True)
     p = sub.add_parser("devices", help="list the OpenCL devices and the one gpudist uses",
                        epilog=EXIT_HELP)
+    p.add_argument("--check", action="store_true",
+                   help="also build and run a float64 test kernel on it; exit status 1 when "
+                   "that fails (make runs this after installing)")
     p.set_defaults(func=_cmd_devices)
     for add in (_add_undistort, _add_calibrate, _add_fit):
         p = add(sub)

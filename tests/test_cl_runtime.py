@@ -164,3 +164,36 @@ def test_engine_requires_fp64_names_it():
 def test_include_with_trailing_comment():
     from gpudist.cl.program import _INCLUDE
     assert _INCLUDE.match('#include "common.clh"  // helpers').group(1) == "common.clh"
+
+
+def test_compiler_problem_reads_pocl_target_cpu():
+    """PoCL's device version names the CPU it compiles for; 'generic' on x86 means every build
+    fails (LLVM older than the CPU), a named CPU or another device means nothing."""
+    from gpudist.cl.device import compiler_problem
+    bad = compiler_problem("OpenCL 3.0 PoCL HSTR: pthread-x86_64-unknown-linux-gnu-generic")
+    assert "does not know this CPU" in bad and "pocl-opencl-icd" in bad
+    for fine in ("OpenCL 3.0 PoCL HSTR: pthread-x86_64-pc-linux-gnu-skylake-avx512",
+                 "OpenCL 3.0 PoCL HSTR: pthread-aarch64-unknown-linux-gnu-generic",
+                 "OpenCL 3.0 CUDA", "OpenCL 1.2 "):
+        assert compiler_problem(fine) == ""
+
+
+def test_default_choice_passes_over_a_device_that_cannot_build(monkeypatch):
+    import dataclasses
+
+    from gpudist.cl import device as dev
+    real = dev.choose_device()
+    broken = dataclasses.replace(real, device_name="broken", problem="cannot build")
+    monkeypatch.setattr(dev, "list_devices", lambda: [broken, real])
+    monkeypatch.delenv("GPUDIST_DEVICE", raising=False)
+    assert dev.choose_device() is real
+    assert "UNUSABLE, cannot build" in broken.describe()
+    assert dev.check_device(broken) == "cannot build"
+    monkeypatch.setattr(dev, "list_devices", lambda: [broken])
+    assert dev.choose_device() is broken      # nothing else: its build errors will say why
+
+
+def test_devices_check_runs_a_kernel_on_the_chosen_device(capsys):
+    from gpudist.cli import main
+    assert main(["devices", "--check"]) == 0
+    assert "built and ran a float64 test kernel" in capsys.readouterr().out

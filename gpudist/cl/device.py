@@ -1,7 +1,8 @@
 """OpenCL device discovery and choice.
 
 Default: the first GPU with float64, else the first CPU device with it (PoCL on a machine
-without a GPU), else any device.
+without a GPU), else any device; a device whose compiler cannot build for its own CPU
+(:func:`compiler_problem`) only when nothing else is there.
 ``GPUDIST_DEVICE`` overrides it: ``"P:D"`` (platform and device indices) or a substring of the
 platform or device name, case-insensitive (``"pocl"``, ``"nvidia"``).
 """
@@ -27,15 +28,45 @@ class DeviceInfo:
     global_mem_mib: int
     fp64: bool
     device: object         # the pyopencl.Device
+    problem: str = ""      # why its compiler cannot build kernels (compiler_problem), or ""
 
     @property
     def spec(self):
         return f"{self.platform_index}:{self.device_index}"
 
     def describe(self):
-        return (f"[{self.spec}] {self.platform_name} / {self.device_name} ({self.kind}, "
+        text = (f"[{self.spec}] {self.platform_name} / {self.device_name} ({self.kind}, "
                 f"{self.compute_units} CU, {self.global_mem_mib} MiB, "
                 f"fp64 {'yes' if self.fp64 else 'no'})")
+        return f"{text}: UNUSABLE, {self.problem}" if self.problem else text
+
+
+#: what to do when PoCL's own LLVM does not know the CPU (``make`` does it where it may)
+SYSTEM_POCL = ("install the system's PoCL, whose CPU device targets a named kernel-library "
+               "CPU instead (Debian/Ubuntu: apt-get install pocl-opencl-icd), or pick another "
+               f"device with {ENV_VAR}")
+
+
+def compiler_problem(version):
+    """Why a device cannot build kernels, from its ``CL_DEVICE_VERSION``, or "".
+
+    PoCL's CPU device compiles for the CPU its LLVM detects, named in the version string
+    (``"OpenCL 3.0 PoCL HSTR: pthread-x86_64-unknown-linux-gnu-skylake-avx512"``). An LLVM
+    older than the CPU (LLVM 14, in the pyopencl wheel's PoCL 3.0, on AMD family 26) names
+    it ``generic``, which clang refuses as an x86 target: every build then fails with
+    "unknown target CPU 'generic'" (pocl issues #512, #1049).
+
+    >>> compiler_problem("OpenCL 3.0 PoCL HSTR: pthread-x86_64-unknown-linux-gnu-generic")[:30]
+    "PoCL's LLVM does not know this"
+    >>> compiler_problem("OpenCL 3.0 PoCL HSTR: pthread-x86_64-pc-linux-gnu-skylake-avx512")
+    ''
+    """
+    hstr = version.partition("HSTR:")[2].split()
+    if not hstr or not hstr[0].startswith(("pthread-x86_64", "basic-x86_64")) or \
+            not hstr[0].endswith("-generic"):
+        return ""
+    return ("PoCL's LLVM does not know this CPU (it would compile for target 'generic', "
+            f"which clang refuses on x86); {SYSTEM_POCL}")
 
 
 def _kind(device):
@@ -63,8 +94,16 @@ def list_devices():
             found.append(DeviceInfo(
                 pi, di, platform.name.strip(), dev.name.strip(), _kind(dev),
                 dev.max_compute_units, dev.global_mem_size // 2**20,
-                bool(dev.double_fp_config), dev))
+                bool(dev.double_fp_config), dev, compiler_problem(dev.version)))
     return found
+
+
+_KIND_ORDER = ("GPU", "ACCELERATOR", "CPU")
+
+
+def _default_rank(d):
+    return (bool(d.problem), not d.fp64,
+            _KIND_ORDER.index(d.kind) if d.kind in _KIND_ORDER else len(_KIND_ORDER))
 
 
 def choose_device(spec=None):
@@ -86,13 +125,9 @@ def choose_device(spec=None):
     if spec is None:
         spec = os.environ.get(ENV_VAR) or None
     if spec is None:
-        # the map and moment kernels need float64: a device with it first, GPU before CPU
-        for fp64 in (True, False):
-            for kind in ("GPU", "ACCELERATOR", "CPU"):
-                for d in devices:
-                    if d.kind == kind and d.fp64 == fp64:
-                        return d
-        return devices[0]
+        # the map and moment kernels need float64: a device with it first, GPU before CPU;
+        # one that cannot build kernels only when there is nothing else (min: first of equals)
+        return min(devices, key=_default_rank)
     spec = str(spec).strip()
     if ":" in spec and all(part.strip().isdigit() for part in spec.split(":", 1)):
         pi, di = (int(p) for p in spec.split(":", 1))
@@ -107,3 +142,30 @@ def choose_device(spec=None):
     listing = "\n  ".join(d.describe() for d in devices)
     raise DeviceError(f"{ENV_VAR}/device spec {spec!r} matches no device; expected 'P:D' "
                       f"indices or a name substring of one of:\n  {listing}")
+
+
+_CHECK_SOURCE = "__kernel void twice(__global double *x) { x[get_global_id(0)] *= 2.0; }"
+
+
+def check_device(info):
+    """Build and run a small float64 kernel on ``info`` (a DeviceInfo); returns "" when it
+    works, else what failed, in words (``gpudist devices --check``, run by ``make``)."""
+    if info.problem:
+        return info.problem
+    if not info.fp64:
+        return "no float64 (the map and moment kernels need it)"
+    import numpy as np
+    try:
+        ctx = cl.Context([info.device])
+        queue = cl.CommandQueue(ctx)
+        kernel = cl.Program(ctx, _CHECK_SOURCE).build().twice
+        host = np.arange(64, dtype=np.float64)
+        buf = cl.Buffer(ctx, cl.mem_flags.READ_WRITE | cl.mem_flags.COPY_HOST_PTR, hostbuf=host)
+        kernel(queue, host.shape, None, buf)
+        out = np.empty_like(host)
+        cl.enqueue_copy(queue, out, buf)
+    except cl.Error as exc:
+        return f"a test kernel failed: {str(exc).strip().splitlines()[0]}"
+    if not np.array_equal(out, 2 * host):
+        return "a test kernel gave wrong results"
+    return ""
