@@ -50,11 +50,16 @@ GRID_ORDER = (2,)
 #: folds of lines for the held-out straightness; a higher order must gain ORDER_GAIN on it
 FOLDS = 5
 ORDER_GAIN = 0.03
-#: a Hough strength |s| above this gets a second start at half of it; one run's model is
-#: preferred when it straightens the other's lines AMBIGUOUS_RATIO times better than the
-#: other does its; when neither does and both bend the other's lines AMBIGUOUS_BEND times
-#: more than their own, the photo does not choose between them
+#: a Hough strength |s| above this gets a second start at half of it, a check on the first
+#: of at most SECOND_START_ROUNDS rounds (a run still moving when it stops loses to one
+#: that settled: building's second took 6 rounds, 40 % of the fit's time, to lose; after 3
+#: it loses unsettled, and every answer of bench_autofit and of the slow photo tests stays
+#: the same, building 2.3 -> 1.4-1.7 s); one run's model is preferred when it
+#: straightens the other's lines AMBIGUOUS_RATIO times better than the other does its;
+#: when neither does and both bend the other's lines AMBIGUOUS_BEND times more than their
+#: own, the photo does not choose between them
 SECOND_START_MIN = 0.1
+SECOND_START_ROUNDS = 3
 AMBIGUOUS_RATIO = 1.2
 AMBIGUOUS_BEND = 2.0
 #: over-relaxation of the alternation: each round's extraction model goes RELAX times the
@@ -332,7 +337,7 @@ def fit_image(image, kind="polynomial", optimize_center=True, params=None, zoom=
     min_lines : int
         Fewest lines a determined model needs.
     max_rounds : int
-        Most rounds of extraction and fit.
+        Most rounds of extraction and fit (of the second start: SECOND_START_ROUNDS).
     fit_points, fit_points_per_line : int
         Points handed to each fit: about ``fit_points`` in all, at most
         ``fit_points_per_line`` (and at least MIN_FIT_POINTS) per line, evenly along it.
@@ -369,7 +374,9 @@ def fit_image(image, kind="polynomial", optimize_center=True, params=None, zoom=
         # a second start begins at the centre the first found (a local search: no grid)
         first = center if not runs else runs[0][0].model.center
         state, n_found = _alternate(det, edge_sets, start, search, fitter, full, first,
-                                    "local" if runs else "grid", max_rounds, fit_points, most,
+                                    "local" if runs else "grid",
+                                    min(max_rounds, SECOND_START_ROUNDS) if runs else max_rounds,
+                                    fit_points, most,
                                     min_lines, timings)
         if state is None:
             break

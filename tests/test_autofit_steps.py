@@ -75,3 +75,23 @@ def test_a_run_whose_own_lines_are_straighter_dominates():
     assert _dominates(_run(ident, smooth, 800), _run(ident, rough, 900))
     assert not _dominates(_run(ident, rough, 1000), _run(ident, smooth, 900))
     assert not _dominates(_run(ident, smooth, 1000), _run(ident, smooth, 900))
+
+
+def test_the_second_start_has_at_most_second_start_rounds(monkeypatch):
+    """A strong lens gets two starts; the second, a check on the first, runs at most
+    SECOND_START_ROUNDS rounds of extraction and fit."""
+    import gpudist
+    from gpudist import autofit
+    from gpudist.lines.suite import suite
+    case = next(c for c in suite("tests") if c.name.startswith("windows div s=-0.35"))
+    calls = []
+    real = autofit._alternate
+
+    def spy(*args):
+        state, n_found = real(*args)
+        calls.append((args[8], None if state is None else len(state[4])))
+        return state, n_found
+    monkeypatch.setattr(autofit, "_alternate", spy)
+    gpudist.fit_image(case.render(), kind=case.kind)
+    assert len(calls) == 2 and calls[0][0] == 8
+    assert calls[1][0] == autofit.SECOND_START_ROUNDS < 8 and calls[1][1] <= calls[1][0]
