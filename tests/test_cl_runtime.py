@@ -189,6 +189,8 @@ def test_default_choice_passes_over_a_device_that_cannot_build(monkeypatch):
     assert dev.choose_device() is real
     assert "UNUSABLE, cannot build" in broken.describe()
     assert dev.check_device(broken) == "cannot build"
+    assert dev.choose_device(real.platform_name[:8]) is real   # a name both carry
+    assert dev.choose_device(broken.spec) is broken            # indices: that one
     monkeypatch.setattr(dev, "list_devices", lambda: [broken])
     assert dev.choose_device() is broken      # nothing else: its build errors will say why
 

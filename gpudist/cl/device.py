@@ -112,7 +112,8 @@ def choose_device(spec=None):
     Parameters
     ----------
     spec : str or None
-        ``"P:D"`` indices or a case-insensitive substring of "platform / device".
+        ``"P:D"`` indices or a case-insensitive substring of "platform / device" (of the
+        devices it names, the first whose compiler can build for its CPU).
 
     Returns
     -------
@@ -136,9 +137,9 @@ def choose_device(spec=None):
                 return d
     else:
         needle = spec.lower()
-        for d in devices:
-            if needle in f"{d.platform_name} / {d.device_name}".lower():
-                return d
+        named = [d for d in devices if needle in f"{d.platform_name} / {d.device_name}".lower()]
+        if named:                  # the first that can build kernels ("pocl": two PoCLs)
+            return min(named, key=lambda d: bool(d.problem))
     listing = "\n  ".join(d.describe() for d in devices)
     raise DeviceError(f"{ENV_VAR}/device spec {spec!r} matches no device; expected 'P:D' "
                       f"indices or a name substring of one of:\n  {listing}")
