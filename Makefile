@@ -11,18 +11,22 @@ $(STAMP): pyproject.toml setup.py Makefile
 	@test -x $(PY) || $(PYTHON) -m venv $(VENV)
 	$(PY) -m pip install -q --upgrade pip
 	$(PY) -m pip install -q -e ".[all]"
-	@$(PY) -m gpudist devices --check > /dev/null 2>&1 || $(MAKE) --no-print-directory system-pocl
+	@$(PY) -m gpudist devices --check > /dev/null; rc=$$?; \
+	if [ $$rc = 1 ]; then $(MAKE) --no-print-directory system-pocl; elif [ $$rc != 0 ]; then exit $$rc; fi
 	@touch $(STAMP)
 
 # The PoCL of the pyopencl wheel carries LLVM 14, which does not know recent CPUs (AMD family
 # 26: every build fails with "unknown target CPU 'generic'"); the system's PoCL (Debian's
-# targets a named kernel-library CPU) then serves, installed here where apt-get may run.
+# targets a named kernel-library CPU) then serves, installed here where apt-get may run
+# (as root, or through sudo without a password).
+APT := env DEBIAN_FRONTEND=noninteractive apt-get -y -q
 system-pocl:
-	@echo "the PoCL of the pyopencl wheel cannot build kernels on this CPU; installing the system's (pocl-opencl-icd)"
-	@SUDO=; [ "$$(id -u)" = 0 ] || SUDO="sudo -n"; export DEBIAN_FRONTEND=noninteractive; \
-	command -v apt-get > /dev/null || { echo "no apt-get here: install PoCL for this system by hand"; exit 1; }; \
-	$$SUDO apt-get install -y -q pocl-opencl-icd > /dev/null 2>&1 || \
-	{ $$SUDO apt-get update -q > /dev/null && $$SUDO apt-get install -y -q pocl-opencl-icd > /dev/null; }
+	@echo "no OpenCL device here runs gpudist's kernels (see above); installing the system's PoCL (pocl-opencl-icd)"
+	@SUDO=; [ "$$(id -u)" = 0 ] || SUDO="sudo -n"; \
+	command -v apt-get > /dev/null || { echo "no apt-get here: install PoCL for this system (https://portablecl.org), then make again" >&2; exit 1; }; \
+	{ $$SUDO $(APT) install pocl-opencl-icd > /dev/null 2>&1 || \
+	  { $$SUDO $(APT) update > /dev/null && $$SUDO $(APT) install pocl-opencl-icd > /dev/null; }; } || \
+	{ echo "could not install pocl-opencl-icd (it needs root): run 'sudo apt-get install pocl-opencl-icd', then make again" >&2; exit 1; }
 	$(PY) -m gpudist devices --check
 
 venv: $(STAMP)

@@ -8,6 +8,7 @@ that are far less straight than the others (arches, foliage, text), and refits. 
 is chosen on held-out lines, and the verdict asks whether the lines are enough, whether the
 model straightens lines it did not see, and how well the correction at the corners is known.
 """
+import functools
 import time
 from dataclasses import dataclass, field
 
@@ -50,14 +51,13 @@ GRID_ORDER = (2,)
 #: folds of lines for the held-out straightness; a higher order must gain ORDER_GAIN on it
 FOLDS = 5
 ORDER_GAIN = 0.03
-#: a Hough strength |s| above this gets a second start at half of it, a check on the first
-#: of at most SECOND_START_ROUNDS rounds (a run still moving when it stops loses to one
-#: that settled: building's second took 6 rounds, 40 % of the fit's time, to lose; after 3
-#: it loses unsettled, and every answer of bench_autofit and of the slow photo tests stays
-#: the same, building 2.3 -> 1.4-1.7 s); one run's model is preferred when it
-#: straightens the other's lines AMBIGUOUS_RATIO times better than the other does its;
-#: when neither does and both bend the other's lines AMBIGUOUS_BEND times more than their
-#: own, the photo does not choose between them
+#: a Hough strength |s| above this gets a second start at half of it, a check on the first:
+#: after SECOND_START_ROUNDS rounds it stops when the first already beats it by the tests
+#: below that do not ask which run settled (building's took 6 rounds, 40 % of the fit's
+#: time, to lose; it is beaten after 3), else it goes on to max_rounds. One run's model is
+#: preferred when it straightens the other's lines AMBIGUOUS_RATIO times better than the
+#: other does its; when neither does and both bend the other's lines AMBIGUOUS_BEND times
+#: more than their own, the photo does not choose between them
 SECOND_START_MIN = 0.1
 SECOND_START_ROUNDS = 3
 AMBIGUOUS_RATIO = 1.2
@@ -337,7 +337,8 @@ def fit_image(image, kind="polynomial", optimize_center=True, params=None, zoom=
     min_lines : int
         Fewest lines a determined model needs.
     max_rounds : int
-        Most rounds of extraction and fit (of the second start: SECOND_START_ROUNDS).
+        Most rounds of extraction and fit of each start (the second stops after
+        SECOND_START_ROUNDS where the first already beats it: :func:`_first_wins`).
     fit_points, fit_points_per_line : int
         Points handed to each fit: about ``fit_points`` in all, at most
         ``fit_points_per_line`` (and at least MIN_FIT_POINTS) per line, evenly along it.
@@ -373,13 +374,16 @@ def fit_image(image, kind="polynomial", optimize_center=True, params=None, zoom=
         start = geometry.division_model(search.center, k)
         # a second start begins at the centre the first found (a local search: no grid)
         first = center if not runs else runs[0][0].model.center
-        state, n_found = _alternate(det, edge_sets, start, search, fitter, full, first,
-                                    "local" if runs else "grid",
-                                    min(max_rounds, SECOND_START_ROUNDS) if runs else max_rounds,
-                                    fit_points, most,
-                                    min_lines, timings)
+        alternate = functools.partial(_alternate, det, edge_sets, start, search, fitter, full,
+                                      first, "local" if runs else "grid")
+        rest = (fit_points, most, min_lines, timings)
+        state, n_found = alternate(min(max_rounds, SECOND_START_ROUNDS) if runs else
+                                   max_rounds, *rest)
         if state is None:
             break
+        if runs and not state[4][-1]["settled"] and not _first_wins(runs[0], state, size):
+            # still moving and not beaten: it goes on, to max_rounds in all
+            state, n_found = alternate(max_rounds, *rest, resume=state)
         runs.append(state)
     if not runs:
         return _no_lines(edge_sets, model, search, size, kind, n_found, min_lines, timings, t0)
@@ -445,29 +449,65 @@ def _pick_run(runs, size):
     if len(runs) == 1:
         return runs[0], {"ambiguous": False, "apart": 0.0, "text": "one start"}
     a, b = runs
+    cross = _cross(a, b, size)
+    if not cross["agree"]:
+        settled = [r for r in runs if r[4][-1]["settled"]]
+        if len(settled) == 1:               # the other was still moving when it stopped
+            return settled[0], {"ambiguous": False, "apart": 0.0,
+                                "text": cross["text"] + "; only one settled"}
+    decided = _decisive(cross, a, b)
+    if decided is not None:
+        return decided
+    on_a, on_b, own = cross["on_a"], cross["on_b"], cross["own"]
+    ambiguous = min(on_a, on_b) > AMBIGUOUS_BEND * own
+    return cross["best"], {"ambiguous": ambiguous, "apart": cross["apart"],
+                           "text": cross["text"]}
+
+
+def _cross(a, b, size):
+    """What :func:`_pick_run` compares of runs ``a`` and ``b``: {"apart", "agree", and unless
+    they agree "on_a" (b's model on a's lines), "on_b", "own" (the rougher run's own lines
+    under its model), "best" (the run whose model straightens the other's lines better),
+    "text"}."""
     apart = model_distance(a[0].model, b[0].model, size)
     spread = max(CONVERGED_PX, a[0].corner_shift_std + b[0].corner_shift_std)
-    if apart <= 2.0 * spread:
-        return a, {"ambiguous": False, "apart": 0.0,
-                   "text": f"two starts agree to {apart:.1f} px"}
+    cross = {"apart": apart, "agree": apart <= 2.0 * spread}
+    if cross["agree"]:
+        return cross
     on_b = measure.straightness(a[0].model, b[1])       # a's model on b's lines
     on_a = measure.straightness(b[0].model, a[1])
     own = max(measure.straightness(a[0].model, a[1]), measure.straightness(b[0].model, b[1]))
     text = (f"two starts {apart:.1f} px apart at the frame's edge; each run's lines under "
             f"the other's model: {on_a:.2f} and {on_b:.2f} px, under their own {own:.2f} px")
-    best = a if on_b <= on_a else b
-    settled = [r for r in runs if r[4][-1]["settled"]]
-    if len(settled) == 1:                   # the other was still moving when it stopped
-        return settled[0], {"ambiguous": False, "apart": 0.0,
-                            "text": text + "; only one settled"}
-    if max(on_a, on_b) >= AMBIGUOUS_RATIO * min(on_a, on_b):
+    cross.update(on_a=on_a, on_b=on_b, own=own, best=a if on_b <= on_a else b, text=text)
+    return cross
+
+
+def _decisive(cross, a, b):
+    """(run, note) that the lines choose of ``a`` and ``b`` (:func:`_cross`) without asking
+    which settled: ``a`` when the two agree; the better when it straightens the other's
+    lines AMBIGUOUS_RATIO times better, or when it dominates (:func:`_dominates`); else
+    None."""
+    if cross["agree"]:
+        return a, {"ambiguous": False, "apart": 0.0,
+                   "text": f"two starts agree to {cross['apart']:.1f} px"}
+    best, text = cross["best"], cross["text"]
+    if max(cross["on_a"], cross["on_b"]) >= AMBIGUOUS_RATIO * min(cross["on_a"], cross["on_b"]):
         return best, {"ambiguous": False, "apart": 0.0, "text": text}
     if _dominates(best, b if best is a else a):
         return best, {"ambiguous": False, "apart": 0.0,
                       "text": text + "; the one that straightens the other's lines better "
                                      f"makes its own {AMBIGUOUS_RATIO:g} times straighter"}
-    ambiguous = min(on_a, on_b) > AMBIGUOUS_BEND * own
-    return best, {"ambiguous": ambiguous, "apart": apart, "text": text}
+    return None
+
+
+def _first_wins(first, second, size):
+    """Whether ``first`` (a settled or finished run) beats ``second`` (a second start stopped
+    after SECOND_START_ROUNDS, still moving) by :func:`_decisive`'s tests: the check is then
+    done; otherwise the second goes on (its being on the move is no evidence against it
+    until it has had the rounds the first had)."""
+    decided = _decisive(_cross(first, second, size), first, second)
+    return decided is not None and decided[0] is first
 
 
 def _dominates(run, other):
@@ -482,16 +522,21 @@ def _dominates(run, other):
 
 
 def _alternate(det, edge_sets, model, search, fitter, params, center, first_search,
-               max_rounds, fit_points, most, min_lines, timings):
+               max_rounds, fit_points, most, min_lines, timings, resume=None):
     """Extraction and fit in turn from ``model`` until the model settles (the first fit's
-    centre search: ``first_search``, from ``center``). Returns ((fit,
-    arrays, scores, detections, rounds) of the last round, or None when even the first
-    extraction gives fewer than ``min_lines`` lines; the number of lines it gave)."""
+    centre search: ``first_search``, from ``center``), at most ``max_rounds`` rounds. Returns
+    ((fit, arrays, scores, detections, rounds) of the last round, or None when even the
+    first extraction gives fewer than ``min_lines`` lines; the number of lines it gave).
+    ``resume``: such a state of an earlier call, which its rounds continue (as one call
+    would have, RELAX being 1; its rounds list is extended)."""
     t_ext = t_fit = 0.0
     n_found = 0
     rounds, state = [], None
+    if resume is not None:
+        state, rounds, model = resume, resume[4], resume[0].model
+        n_found = len(resume[1])
     size = edge_sets[0].size
-    for rnd in range(max_rounds):
+    for rnd in range(len(rounds), max_rounds):
         t1 = time.perf_counter()
         dets = [Detection(e, model, *det.extract(e, model), search=search) for e in edge_sets]
         arrays, scores = _pooled(dets, fit_points, most)

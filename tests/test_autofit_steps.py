@@ -61,6 +61,7 @@ def _run(model, lines, n_points):
         pass
     fit = Fit()
     fit.model = model
+    fit.corner_shift_std = 0.1
     return fit, lines, None, [_Det(n_points)], [{"settled": True}]
 
 
@@ -77,21 +78,63 @@ def test_a_run_whose_own_lines_are_straighter_dominates():
     assert not _dominates(_run(ident, smooth, 1000), _run(ident, smooth, 900))
 
 
-def test_the_second_start_has_at_most_second_start_rounds(monkeypatch):
-    """A strong lens gets two starts; the second, a check on the first, runs at most
-    SECOND_START_ROUNDS rounds of extraction and fit."""
+def test_a_second_start_beaten_after_its_first_rounds_stops_else_goes_on(monkeypatch):
+    """_first_wins: the first run beats a second that bends its lines (a model that
+    straightens the other's lines AMBIGUOUS_RATIO times better) or agrees with it; the
+    second, when it is the better one, is not beaten. In fit_image the second start of a
+    strong lens runs SECOND_START_ROUNDS rounds first, and more only when not beaten."""
     import gpudist
     from gpudist import autofit
     from gpudist.lines.suite import suite
+    rng = np.random.default_rng(3)
+    straight = [_line(rng, (20, 20 + 40 * i), (600, 30 + 40 * i), noise=0.2) for i in range(10)]
+    ident = RadialModel((320.0, 240.0), [1.0], image_size=SIZE)
+    bending = RadialModel((320.0, 240.0), [1.0, 0.0, 2e-6], image_size=SIZE)
+    good, bad = _run(ident, straight, 900), _run(bending, straight, 900)
+    assert autofit._first_wins(good, bad, SIZE)
+    assert not autofit._first_wins(bad, good, SIZE)
+    assert autofit._first_wins(good, _run(ident, straight, 800), SIZE)      # they agree
+
     case = next(c for c in suite("tests") if c.name.startswith("windows div s=-0.35"))
     calls = []
     real = autofit._alternate
 
-    def spy(*args):
-        state, n_found = real(*args)
-        calls.append((args[8], None if state is None else len(state[4])))
+    def spy(*args, **kw):
+        state, n_found = real(*args, **kw)
+        calls.append((args[8], "resume" in kw))
         return state, n_found
     monkeypatch.setattr(autofit, "_alternate", spy)
     gpudist.fit_image(case.render(), kind=case.kind)
-    assert len(calls) == 2 and calls[0][0] == 8
-    assert calls[1][0] == autofit.SECOND_START_ROUNDS < 8 and calls[1][1] <= calls[1][0]
+    assert calls[:2] == [(8, False), (autofit.SECOND_START_ROUNDS, False)]
+    assert calls[2:] in ([], [(8, True)])
+
+
+def test_resumed_alternation_is_the_uninterrupted_one(shared_data):
+    """_alternate stopped after two rounds and resumed ends where one call of the same
+    rounds ends, bit for bit (the second start of rubiks, fitted as polynomial: it moves for
+    many rounds)."""
+    import cv2
+    import pytest
+
+    from gpudist import autofit
+    from gpudist.lines import geometry
+    from gpudist.lines.detect import LineDetector
+    path = shared_data / "lines_ipol130" / "rubiks.png"
+    if not path.is_file():
+        pytest.skip(f"{path} absent")
+    det = LineDetector()
+    edges = [det.edges(cv2.imread(str(path)))]
+    search = det.search(edges)
+    fitter = autofit._Fitter(edges[0].size, "polynomial", True, "linear", autofit.MIN_LINES)
+    start = geometry.division_model(search.center, 0.5 * search.k)
+
+    def alternate(rounds, resume=None):
+        return autofit._alternate(det, edges, start, search, fitter, (2, 4), None, "grid",
+                                  rounds, 5000, 100, autofit.MIN_LINES, {}, resume=resume)[0]
+    whole = alternate(4)
+    part = alternate(2)
+    assert len(part[4]) == 2 and not part[4][-1]["settled"]
+    resumed = alternate(4, resume=part)
+    assert len(resumed[4]) == len(whole[4]) > 2
+    assert np.array_equal(resumed[0].model.coeffs, whole[0].model.coeffs)
+    assert np.array_equal(resumed[0].model.center, whole[0].model.center)

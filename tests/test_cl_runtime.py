@@ -172,6 +172,8 @@ def test_compiler_problem_reads_pocl_target_cpu():
     from gpudist.cl.device import compiler_problem
     bad = compiler_problem("OpenCL 3.0 PoCL HSTR: pthread-x86_64-unknown-linux-gnu-generic")
     assert "does not know this CPU" in bad and "pocl-opencl-icd" in bad
+    for driver in ("basic", "cpu", "cpu-minimal"):     # PoCL 3 and PoCL 5 on
+        assert compiler_problem(f"OpenCL 3.0 PoCL HSTR: {driver}-x86_64-pc-linux-gnu-generic")
     for fine in ("OpenCL 3.0 PoCL HSTR: pthread-x86_64-pc-linux-gnu-skylake-avx512",
                  "OpenCL 3.0 PoCL HSTR: pthread-aarch64-unknown-linux-gnu-generic",
                  "OpenCL 3.0 CUDA", "OpenCL 1.2 "):
@@ -188,7 +190,7 @@ def test_default_choice_passes_over_a_device_that_cannot_build(monkeypatch):
     monkeypatch.delenv("GPUDIST_DEVICE", raising=False)
     assert dev.choose_device() is real
     assert "UNUSABLE, cannot build" in broken.describe()
-    assert dev.check_device(broken) == "cannot build"
+    assert dev.check_device(broken) == ""     # the build has the last word: it works
     assert dev.choose_device(real.platform_name[:8]) is real   # a name both carry
     assert dev.choose_device(broken.spec) is broken            # indices: that one
     monkeypatch.setattr(dev, "list_devices", lambda: [broken])
@@ -199,3 +201,15 @@ def test_devices_check_runs_a_kernel_on_the_chosen_device(capsys):
     from gpudist.cli import main
     assert main(["devices", "--check"]) == 0
     assert "built and ran a float64 test kernel" in capsys.readouterr().out
+
+
+def test_pocl_names_a_pocl_device_and_a_device_that_cannot_build_says_why():
+    """"pocl" is in PoCL's vendor, not its platform name; a device whose compiler refuses
+    its CPU (where this machine has one: the wheel's PoCL on a CPU its LLVM does not know)
+    fails the check with the compiler's words and the fix."""
+    from gpudist.cl.device import check_device
+    assert "pocl" in choose_device("pocl").device.platform.vendor.lower()
+    for d in list_devices():
+        if d.problem:
+            why = check_device(d)
+            assert "unknown target CPU" in why and "pocl-opencl-icd" in why

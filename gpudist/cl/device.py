@@ -7,6 +7,7 @@ without a GPU), else any device; a device whose compiler cannot build for its ow
 platform or device name, case-insensitive (``"pocl"``, ``"nvidia"``).
 """
 import os
+import re
 from dataclasses import dataclass
 
 import pyopencl as cl
@@ -62,11 +63,25 @@ def compiler_problem(version):
     ''
     """
     hstr = version.partition("HSTR:")[2].split()
-    if not hstr or not hstr[0].startswith(("pthread-x86_64", "basic-x86_64")) or \
-            not hstr[0].endswith("-generic"):
+    if not hstr or not _GENERIC_X86.search(hstr[0]):
         return ""
     return ("PoCL's LLVM does not know this CPU (it would compile for target 'generic', "
             f"which clang refuses on x86); {SYSTEM_POCL}")
+
+
+#: an x86 target triple whose CPU is 'generic', as PoCL's drivers name it: "pthread-" and
+#: "basic-" (PoCL 3), "cpu-" and "cpu-minimal-" (PoCL 5 on)
+_GENERIC_X86 = re.compile(r"(^|-)(x86_64|i[3-6]86)-.*-generic$")
+
+
+def build_hint(device, log):
+    """What to do about a build that failed on ``device`` (a pyopencl.Device) with ``log``:
+    :data:`SYSTEM_POCL` where PoCL's CPU device refused its own CPU, else ""."""
+    try:
+        pocl_cpu = "PoCL" in device.version and bool(device.type & cl.device_type.CPU)
+    except cl.Error:
+        return ""
+    return SYSTEM_POCL if pocl_cpu and "unknown target CPU" in log else ""
 
 
 def _kind(device):
@@ -137,7 +152,7 @@ def choose_device(spec=None):
                 return d
     else:
         needle = spec.lower()
-        named = [d for d in devices if needle in f"{d.platform_name} / {d.device_name}".lower()]
+        named = [d for d in devices if needle in _names(d)]
         if named:                  # the first that can build kernels ("pocl": two PoCLs)
             return min(named, key=lambda d: bool(d.problem))
     listing = "\n  ".join(d.describe() for d in devices)
@@ -145,14 +160,26 @@ def choose_device(spec=None):
                       f"indices or a name substring of one of:\n  {listing}")
 
 
+def _names(d):
+    """What a name spec is looked for in: platform, device, the platform's vendor and the
+    device's version ("pocl" is in PoCL's vendor "The pocl project", not its platform name),
+    lower case."""
+    names = [d.platform_name, d.device_name]
+    try:
+        names += [d.device.platform.vendor, d.device.version]
+    except (AttributeError, cl.Error):
+        pass
+    return " / ".join(names).lower()
+
+
 _CHECK_SOURCE = "__kernel void twice(__global double *x) { x[get_global_id(0)] *= 2.0; }"
 
 
 def check_device(info):
     """Build and run a small float64 kernel on ``info`` (a DeviceInfo); returns "" when it
-    works, else what failed, in words (``gpudist devices --check``, run by ``make``)."""
-    if info.problem:
-        return info.problem
+    works, else what failed, in words (``gpudist devices --check``, run by ``make``). A
+    device marked with a :func:`compiler_problem` is tried too: the build has the last
+    word."""
     if not info.fp64:
         return "no float64 (the map and moment kernels need it)"
     import numpy as np
@@ -166,7 +193,13 @@ def check_device(info):
         out = np.empty_like(host)
         cl.enqueue_copy(queue, out, buf)
     except cl.Error as exc:
-        return f"a test kernel failed: {str(exc).strip().splitlines()[0]}"
+        log = str(exc)
+        errors = [line.strip() for line in log.splitlines() if "error:" in line]
+        why = f"a test kernel failed: {(errors or log.strip().splitlines() or ['?'])[0]}"
+        if info.problem:                       # foreseen: say why, with the log's words
+            return f"{info.problem} ({why})"
+        fix = build_hint(info.device, log)
+        return f"{why}; {fix}" if fix else why
     if not np.array_equal(out, 2 * host):
         return "a test kernel gave wrong results"
     return ""

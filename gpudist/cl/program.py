@@ -14,7 +14,7 @@ from pathlib import Path
 import pyopencl as cl
 
 from ..errors import KernelBuildError
-from .device import SYSTEM_POCL
+from .device import build_hint
 from . import binaries
 
 _INCLUDE = re.compile(r'^\s*#\s*include\s+"([^"]+)"\s*(//.*|/\*.*\*/\s*)?$')
@@ -97,8 +97,9 @@ def build_program(context, name, defines=None, extra_options=()):
         except cl.RuntimeError as exc:  # build failure: pyopencl puts the log in the message
             log = str(exc)
             why = f"building {name} with {' '.join(options)} failed"
-            if "unknown target CPU" in log:      # PoCL's LLVM older than the CPU
-                why += f" (the device's compiler does not know this CPU; {SYSTEM_POCL})"
+            fix = build_hint(context.devices[0], log)
+            if fix:                              # PoCL's LLVM older than the CPU
+                why += f" (the device's compiler does not know this CPU; {fix})"
             raise KernelBuildError(why, log=log, options=options) from exc
         binaries.store(context, source, options, program)
     with _cache_lock:
