@@ -4,12 +4,14 @@ Default: the first GPU with float64, else the first CPU device with it (PoCL on 
 without a GPU), else any device; a device whose compiler cannot build for its own CPU
 (:func:`compiler_problem`) only when nothing else is there.
 ``GPUDIST_DEVICE`` overrides it: ``"P:D"`` (platform and device indices) or a substring of the
-platform or device name, case-insensitive (``"pocl"``, ``"nvidia"``).
+platform or device name, the platform's vendor or the device's version, case-insensitive
+(``"pocl"``, ``"nvidia"``).
 """
 import os
 import re
 from dataclasses import dataclass
 
+import numpy as np
 import pyopencl as cl
 
 from ..errors import DeviceError
@@ -182,7 +184,6 @@ def check_device(info):
     word."""
     if not info.fp64:
         return "no float64 (the map and moment kernels need it)"
-    import numpy as np
     try:
         ctx = cl.Context([info.device])
         queue = cl.CommandQueue(ctx)
