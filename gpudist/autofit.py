@@ -60,6 +60,17 @@ ORDER_GAIN = 0.03
 #: own, the photo does not choose between them
 SECOND_START_MIN = 0.1
 SECOND_START_ROUNDS = 3
+#: the first start's strength: of these multiples of a strong Hough best (|s| above
+#: SECOND_START_MIN), the one whose extracted lines (grown and joined) score highest, the
+#: Hough's own score on whole lines (the sum of their squared point counts); the first wins
+#: ties. The Hough sums the votes of its 20 strongest maxima, pieces of lines, and can
+#: overshoot: on chicago (IPOL 2016/130) it gives s = -0.83 where IPOL's points ask -0.53,
+#: and the alternation settles near where it starts (from IPOL's own model it stays there,
+#: 4.70 px on IPOL's points); rescored, s = -0.50 and chicago 6.79 -> 5.03 px on IPOL's
+#: points (still undetermined: the second start settles 126 px apart at the frame's edge);
+#: building, rubiks, IPOL 2014/106's photos keep the Hough's, and every rendered scene of
+#: bench_autofit keeps its verdict and targets
+START_FACTORS = (1.0, 0.8, 0.6)
 AMBIGUOUS_RATIO = 1.2
 AMBIGUOUS_BEND = 2.0
 #: over-relaxation of the alternation: each round's extraction model goes RELAX times the
@@ -113,6 +124,9 @@ class ImageFit:
     orders : dict
         Held-out straightness (source pixels) of each model order tried.
     search : list of StrengthSearch
+    start : float or None
+        Normalised strength s = k r_max^2 of the first start (the Hough's best, or the
+        multiple of it that :data:`START_FACTORS` chose).
     timings : dict
         Milliseconds per stage.
     """
@@ -124,6 +138,7 @@ class ImageFit:
     orders: dict = field(default_factory=dict)
     search: list = field(default_factory=list)
     timings: dict = field(default_factory=dict)
+    start: float = None
 
     @property
     def determined(self):
@@ -141,7 +156,9 @@ class ImageFit:
                 f"{len(self.detections)} image(s), {n_edges} edge points"]
         for s in self.search:
             head.append(f"  Hough: best division strength s = k r_max^2 = {s.best:.4f} "
-                        f"(k = {s.k:.6g} px^-2), the start")
+                        f"(k = {s.k:.6g} px^-2)"
+                        + (", the start" if self.start is None or self.start == s.best else
+                           f"; the start, rescored on whole lines: s = {self.start:.4f}"))
         for i, r in enumerate(self.rounds):
             head.append(f"  round {i}: {r['lines']} lines ({r['dropped']} dropped as not "
                         f"straight), {r['points']} points, RMS {r['rms']:.4f} source px, "
@@ -366,10 +383,13 @@ def fit_image(image, kind="polynomial", optimize_center=True, params=None, zoom=
     search = det.search(edge_sets, center)
     model = geometry.division_model(search.center, search.k)
     timings["search"] = (time.perf_counter() - t0) * 1e3
+    t1 = time.perf_counter()
+    k0, found = _start_strength(det, edge_sets, search)
+    timings["start"] = (time.perf_counter() - t1) * 1e3
     fitter = _Fitter(size, kind, optimize_center, loss, min_lines)
     full = ORDERS[-1] if params is None else params
     runs = []
-    for k in _starts(search):
+    for k in _starts(search, k0):
         start = geometry.division_model(search.center, k)
         # a second start begins at the centre the first found (a local search: no grid)
         first = center if not runs else runs[0][0].model.center
@@ -377,7 +397,7 @@ def fit_image(image, kind="polynomial", optimize_center=True, params=None, zoom=
                                     "local" if runs else "grid",
                                     min(max_rounds, SECOND_START_ROUNDS) if runs else max_rounds,
                                     fit_points, most,
-                                    min_lines, timings)
+                                    min_lines, timings, None if runs else found)
         if state is None:
             break
         runs.append(state)
@@ -408,7 +428,7 @@ def fit_image(image, kind="polynomial", optimize_center=True, params=None, zoom=
     return ImageFit(model=final.model, fit=final, lines=LineSet(arrays, scores=scores),
                     detections=dets, rounds=rounds,
                     orders={k: v[0] for k, v in orders.items()}, search=[search],
-                    timings=timings)
+                    timings=timings, start=k0 * search.r_max ** 2)
 
 
 def _choose_order(fitter, arrays, center, params, start=None):
@@ -425,13 +445,32 @@ def _choose_order(fitter, arrays, center, params, start=None):
     return chosen, orders
 
 
-def _starts(search):
-    """Division strengths k to start the alternation from: the Hough's best and, for a
-    strong one, half of it (a fit settles near where it starts when the lines it gathers
-    there are fragments; two starts show when that happened)."""
+def _start_strength(det, edge_sets, search):
+    """(k, lines): the division strength of the first start (:data:`START_FACTORS`: the
+    Hough's best k, or the multiple of it whose extracted lines score highest) and the
+    extraction under it (per frame: (index arrays, scores); None for the Hough's own when
+    not rescored)."""
     if abs(search.best) < SECOND_START_MIN:
-        return [search.k]
-    return [search.k, 0.5 * search.k]
+        return search.k, None
+    best = None
+    for f in START_FACTORS:
+        model = geometry.division_model(search.center, f * search.k)
+        found = [det.extract(e, model) for e in edge_sets]
+        # the Hough's score on whole lines: squared point counts, long lines count most
+        score = sum(int(i.size) ** 2 for lines, _ in found for i in lines)
+        if best is None or score > best[0]:
+            best = (score, f * search.k, found)
+    return best[1], best[2]
+
+
+def _starts(search, k=None):
+    """Division strengths to start the alternation from: ``k`` (default the Hough's best)
+    and, for a strong Hough best, half of ``k`` (a fit settles near where it starts when
+    the lines it gathers there are fragments; two starts show when that happened)."""
+    k = search.k if k is None else k
+    if abs(search.best) < SECOND_START_MIN:
+        return [k]
+    return [k, 0.5 * k]
 
 
 def _pick_run(runs, size):
@@ -482,9 +521,10 @@ def _dominates(run, other):
 
 
 def _alternate(det, edge_sets, model, search, fitter, params, center, first_search,
-               max_rounds, fit_points, most, min_lines, timings):
+               max_rounds, fit_points, most, min_lines, timings, found=None):
     """Extraction and fit in turn from ``model`` until the model settles (the first fit's
-    centre search: ``first_search``, from ``center``). Returns ((fit,
+    centre search: ``first_search``, from ``center``; ``found``: the first extraction, per
+    frame, when already made under ``model``). Returns ((fit,
     arrays, scores, detections, rounds) of the last round, or None when even the first
     extraction gives fewer than ``min_lines`` lines; the number of lines it gave)."""
     t_ext = t_fit = 0.0
@@ -493,7 +533,9 @@ def _alternate(det, edge_sets, model, search, fitter, params, center, first_sear
     size = edge_sets[0].size
     for rnd in range(max_rounds):
         t1 = time.perf_counter()
-        dets = [Detection(e, model, *det.extract(e, model), search=search) for e in edge_sets]
+        ext = found if rnd == 0 and found is not None else [det.extract(e, model)
+                                                              for e in edge_sets]
+        dets = [Detection(e, model, *x, search=search) for e, x in zip(edge_sets, ext)]
         arrays, scores = _pooled(dets, fit_points, most)
         t_ext += time.perf_counter() - t1
         n_found = n_found or len(arrays)
