@@ -1,10 +1,12 @@
 """Steps of fit_image on their own: the over-relaxed next model of the alternation, the
-lines dropped as not straight, the pick between two starts."""
+lines dropped as not straight, the first start's strength, the pick between two starts."""
 
 import numpy as np
 
 from gpudist import RadialModel
-from gpudist.autofit import RELAX, _dominates, _outliers, _relaxed
+from gpudist.autofit import (RELAX, SECOND_START_MIN, START_FACTORS, _dominates, _outliers,
+                             _relaxed, _start_strength)
+from gpudist.lines.hough import StrengthSearch
 
 SIZE = (640, 480)
 
@@ -95,3 +97,37 @@ def test_the_second_start_has_at_most_second_start_rounds(monkeypatch):
     gpudist.fit_image(case.render(), kind=case.kind)
     assert len(calls) == 2 and calls[0][0] == 8
     assert calls[1][0] == autofit.SECOND_START_ROUNDS < 8 and calls[1][1] <= calls[1][0]
+
+
+class _Extractor:
+    """A detector whose extraction under a division model of strength k gives lines of
+    ``sizes[round(k / k_hough, 2)]`` points (one frame)."""
+    def __init__(self, k_hough, sizes):
+        self.k_hough, self.sizes, self.calls = k_hough, sizes, 0
+
+    def extract(self, edges, model):
+        self.calls += 1
+        f = round(float(model.coeffs[2] / self.k_hough), 2)
+        return [np.arange(n) for n in self.sizes[f]], np.ones(len(self.sizes[f]), int)
+
+
+def test_the_first_start_is_the_strength_whose_whole_lines_score_highest():
+    """Of START_FACTORS times the Hough's strength, the one whose lines have the largest sum
+    of squared point counts (one long line beats two of half its length), with its
+    extraction; the Hough's own on a tie; a weak Hough best is kept and nothing extracted."""
+    assert START_FACTORS[0] == 1.0
+    search = StrengthSearch(strengths=np.array([-0.5]), scores=np.array([1.0]), best=-0.5,
+                            r_max=400.0, center=np.array([320.0, 240.0]))
+    sizes = {1.0: [100, 100], 0.8: [150, 40], 0.6: [90]}         # 20000, 24100, 8100
+    det = _Extractor(search.k, sizes)
+    k, found = _start_strength(det, [None], search)
+    assert k == 0.8 * search.k and det.calls == len(START_FACTORS)
+    assert [i.size for i in found[0][0]] == [150, 40]
+    sizes[0.8] = [140]                                           # 19600 against 20000
+    assert _start_strength(det, [None], search)[0] == search.k
+    sizes[0.6] = [100, 100]                                      # a tie: the Hough's
+    assert _start_strength(det, [None], search)[0] == search.k
+    weak = StrengthSearch(strengths=np.array([0.0]), scores=np.array([1.0]),
+                          best=0.5 * SECOND_START_MIN, r_max=400.0, center=search.center)
+    det.calls = 0
+    assert _start_strength(det, [None], weak) == (weak.k, None) and det.calls == 0
