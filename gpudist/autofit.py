@@ -66,11 +66,14 @@ SECOND_START_ROUNDS = 3
 #: ties. The Hough sums the votes of its 20 strongest maxima, pieces of lines, and can
 #: overshoot: on chicago (IPOL 2016/130) it gives s = -0.83 where IPOL's points ask -0.53,
 #: and the alternation settles near where it starts (from IPOL's own model it stays there,
-#: 4.70 px on IPOL's points); rescored, s = -0.50 and chicago 6.79 -> 5.03 px on IPOL's
-#: points (still undetermined: the second start settles 126 px apart at the frame's edge);
-#: building, rubiks, IPOL 2014/106's photos keep the Hough's, and every rendered scene of
-#: bench_autofit keeps its verdict and targets
-START_FACTORS = (1.0, 0.8, 0.6)
+#: 4.70 px on IPOL's points); rescored, s = -0.50. On IPOL's points: chicago 6.79 -> 5.03 px
+#: (division; still undetermined: the second start settles 126 px apart) and 16.9 -> 4.96
+#: (polynomial), rubiks 2.82 -> 2.80 (division, s x 1.25) and 3.00 -> 2.82 (polynomial),
+#: building unchanged; every rendered scene of bench_autofit keeps its verdict and targets
+#: (9 of 22 start elsewhere, not always nearer their lens: on clean lines the alternation
+#: settles from any of these), and so do the slow photo tests. (1, 0.8, 0.6) alone: the same
+#: but rubiks' division 2.82
+START_FACTORS = (1.0, 1.25, 0.8, 0.6)
 AMBIGUOUS_RATIO = 1.2
 AMBIGUOUS_BEND = 2.0
 #: over-relaxation of the alternation: each round's extraction model goes RELAX times the

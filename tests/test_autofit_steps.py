@@ -118,7 +118,8 @@ def test_the_first_start_is_the_strength_whose_whole_lines_score_highest():
     assert START_FACTORS[0] == 1.0
     search = StrengthSearch(strengths=np.array([-0.5]), scores=np.array([1.0]), best=-0.5,
                             r_max=400.0, center=np.array([320.0, 240.0]))
-    sizes = {1.0: [100, 100], 0.8: [150, 40], 0.6: [90]}         # 20000, 24100, 8100
+    # sums of squared sizes 20000, 14400, 24100, 8100
+    sizes = {1.0: [100, 100], 1.25: [120], 0.8: [150, 40], 0.6: [90]}
     det = _Extractor(search.k, sizes)
     k, found = _start_strength(det, [None], search)
     assert k == 0.8 * search.k and det.calls == len(START_FACTORS)
