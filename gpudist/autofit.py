@@ -72,7 +72,8 @@ SECOND_START_ROUNDS = 3
 #: building unchanged; every rendered scene of bench_autofit keeps its verdict and targets
 #: (9 of 22 start elsewhere, not always nearer their lens: on clean lines the alternation
 #: settles from any of these), and so do the slow photo tests. (1, 0.8, 0.6) alone: the same
-#: but rubiks' division 2.82
+#: but rubiks 2.82 (division) and 3.00 (polynomial). Cost: three more extractions, about
+#: 25 % of building's fit (interleaved, 1.77 -> 2.21 s while the machine ran slow)
 START_FACTORS = (1.0, 1.25, 0.8, 0.6)
 AMBIGUOUS_RATIO = 1.2
 AMBIGUOUS_BEND = 2.0
