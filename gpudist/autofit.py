@@ -436,7 +436,8 @@ def fit_image(image, kind="polynomial", optimize_center=True, params=None, zoom=
     return ImageFit(model=final.model, fit=final, lines=LineSet(arrays, scores=scores),
                     detections=dets, rounds=rounds,
                     orders={k: v[0] for k, v in orders.items()}, search=[search],
-                    timings=timings, start=k0 * search.r_max ** 2)
+                    timings=timings,
+                    start=search.best if k0 == search.k else k0 * search.r_max ** 2)
 
 
 def _choose_order(fitter, arrays, center, params, start=None):
