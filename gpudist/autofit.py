@@ -405,9 +405,11 @@ def fit_image(image, kind="polynomial", optimize_center=True, params=None, zoom=
                                    max_rounds, *rest, found=None if runs else found)
         if state is None:
             break
-        if runs and not state[4][-1]["settled"] and not _first_wins(runs[0], state, size):
-            # still moving and not beaten: it goes on, to max_rounds in all
-            state, n_found = alternate(max_rounds, *rest, resume=state)
+        if runs and not state[4][-1]["settled"]:
+            if _first_wins(runs[0], state, size):
+                state[4][-1]["beaten"] = True   # stopped: the check is done
+            else:                               # not beaten: on to max_rounds in all
+                state, n_found = alternate(max_rounds, *rest, resume=state)
         runs.append(state)
     if not runs:
         return _no_lines(edge_sets, model, search, size, kind, n_found, min_lines, timings, t0)
@@ -494,6 +496,11 @@ def _pick_run(runs, size):
         return runs[0], {"ambiguous": False, "apart": 0.0, "text": "one start"}
     a, b = runs
     cross = _cross(a, b, size)
+    if b[4][-1].get("beaten"):              # stopped after its first rounds (_first_wins)
+        run, note = _decisive(cross, a, b)
+        note["text"] += (f"; the second start, still moving, stopped after "
+                         f"{len(b[4])} rounds")
+        return run, note
     if not cross["agree"]:
         settled = [r for r in runs if r[4][-1]["settled"]]
         if len(settled) == 1:               # the other was still moving when it stopped

@@ -96,6 +96,10 @@ def test_a_second_start_beaten_after_its_first_rounds_stops_else_goes_on(monkeyp
     assert autofit._first_wins(good, bad, SIZE)
     assert not autofit._first_wins(bad, good, SIZE)
     assert autofit._first_wins(good, _run(ident, straight, 800), SIZE)      # they agree
+    bad[4][-1].update(settled=False, beaten=True)       # as fit_image marks it
+    run, note = autofit._pick_run([good, bad], SIZE)
+    assert run is good and "stopped after 1 rounds" in note["text"]
+    assert "only one settled" not in note["text"] and not note["ambiguous"]
 
     case = next(c for c in suite("tests") if c.name.startswith("windows div s=-0.35"))
     calls = []
