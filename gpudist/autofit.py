@@ -488,7 +488,9 @@ def _pick_run(runs, size):
     """The run whose model straightens the other run's lines best (a model found on
     fragments of lines bends the whole lines another run gathered; the right one straightens
     both), and a note: {"ambiguous": bool, "apart": px, "text": str}. A run that was still
-    moving when it stopped loses to one that settled. Ambiguous: neither model straightens
+    moving when it stopped loses to one that settled; a second start that fit_image stopped
+    as beaten after its first rounds (``"beaten"`` in its last round: :func:`_first_wins`)
+    loses by the tests of :func:`_decisive`. Ambiguous: neither model straightens
     the other's lines (both bend them AMBIGUOUS_BEND times more than their own). Runs that
     straighten each other's lines alike are equivalent: ``apart`` (how far apart they put
     the frame's edge) is then a lower bound on the corner correction's uncertainty."""
