@@ -9,6 +9,7 @@ from .geometry import _parabola, fit_line, parabola_normal_sine
 
 #: pieces whose chords turn by more than this (degrees) are never one line
 JOIN_TURN_DEG = 10.0
+_TAN_TURN, _COS_TURN = np.tan(np.deg2rad(JOIN_TURN_DEG)), np.cos(np.deg2rad(JOIN_TURN_DEG))
 #: the union's RMS distance to its parabola may exceed the pieces' own (pooled) by this factor
 JOIN_RMS_GROWTH = 1.25
 #: ... and this share of the union's points must lie within the tolerance of its parabola
@@ -111,7 +112,8 @@ def _continuation(u, nc, tol, sin_tol, growing, pending, table, own, may, ids):
 
 def _summary(u, nc, tol, idx):
     """(mean point, summed normal, fitted unit normal, largest tolerance) of line ``idx``."""
-    return u[idx].mean(axis=0), nc[idx].sum(axis=0), fit_line(u[idx])[0], float(np.max(tol[idx]))
+    p = u[idx]
+    return p.mean(axis=0), nc[idx].sum(axis=0), fit_line(p)[0], float(np.max(tol[idx]))
 
 
 class _Summaries:
@@ -129,10 +131,14 @@ class _Summaries:
     def pop(self, k):
         """Row ``k`` as a summary tuple, removed."""
         row = (self.means[k], self.nsums[k], self.normals[k], float(self.tols[k]))
-        self.means, self.nsums, self.normals = (np.delete(a, k, axis=0) for a in (
-            self.means, self.nsums, self.normals))
-        self.tols = np.delete(self.tols, k)
+        self.means, self.nsums, self.normals, self.tols = (_without(a, k) for a in (
+            self.means, self.nsums, self.normals, self.tols))
         return row
+
+
+def _without(a, k):
+    """``a`` less its row ``k`` (the first: a view, no copy)."""
+    return a[1:] if k == 0 else np.delete(a, k, axis=0)
 
 
 def _candidates(line, others):
@@ -145,10 +151,9 @@ def _candidates(line, others):
     mean, nsum, n, _ = line
     d = others.means - mean
     along = np.abs(d @ np.array([-n[1], n[0]]))
-    turn = np.tan(np.deg2rad(JOIN_TURN_DEG))
     ok = ((others.nsums @ nsum > 0)
-          & (np.abs(others.normals @ n) >= np.cos(np.deg2rad(JOIN_TURN_DEG)))
-          & (np.abs(d @ n) <= 4.0 * others.tols + turn * along))
+          & (np.abs(others.normals @ n) >= _COS_TURN)
+          & (np.abs(d @ n) <= 4.0 * others.tols + _TAN_TURN * along))
     near = np.nonzero(ok)[0]
     return near[np.argsort(np.hypot(d[near, 0], d[near, 1]), kind="stable")].tolist()
 
@@ -168,13 +173,12 @@ def _may_join(u, nc, tol, sin_tol, lines, table):
     mean, nsum, n = table.means, table.nsums, table.normals
     d = mean[k] - mean[i]
     along = np.abs(d[:, 1] * n[i, 0] - d[:, 0] * n[i, 1])
-    turn = np.tan(np.deg2rad(JOIN_TURN_DEG))
     slack = 1e-9 * (1.0 + np.hypot(d[:, 0], d[:, 1]))
     near = ((np.sum(nsum[k] * nsum[i], axis=1)
              > -1e-9 * np.hypot(*nsum[k].T) * np.hypot(*nsum[i].T))
-            & (np.abs(np.sum(n[k] * n[i], axis=1)) >= np.cos(np.deg2rad(JOIN_TURN_DEG)) - 1e-12)
+            & (np.abs(np.sum(n[k] * n[i], axis=1)) >= _COS_TURN - 1e-12)
             & (np.abs(d[:, 0] * n[i, 0] + d[:, 1] * n[i, 1])
-               <= 4.0 * table.tols[k] + turn * along + slack))
+               <= 4.0 * table.tols[k] + _TAN_TURN * along + slack))
     i, k = i[near], k[near]
     may = {}
     sizes = np.array([a.size for a in lines])
