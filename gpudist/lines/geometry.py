@@ -159,13 +159,24 @@ def _longest_run(t, gap):
                                                                      initial=0)))
 
 
+def _stable_argsort(keys):
+    """np.argsort(keys, kind="stable") of a 1-d float array: the (several times faster)
+    default sort where no two keys tie, which then gives the same order (NaNs sort last:
+    two tie when the last two keys are NaN); the stable sort itself otherwise."""
+    order = np.argsort(keys)
+    ks = keys[order]
+    if ks.size > 1 and (np.any(ks[1:] == ks[:-1]) or np.isnan(ks[-2:]).all()):
+        return np.argsort(keys, kind="stable")
+    return order
+
+
 class AngleIndex:
     """Points sorted by the angle of their normal (mod pi), for the points whose normal lies
     within an angle of a given one (a contiguous window, or two across 0 / pi)."""
 
     def __init__(self, normals):
         phi = np.mod(np.arctan2(normals[:, 1], normals[:, 0]), np.pi)
-        self.order = np.argsort(phi, kind="stable")
+        self.order = _stable_argsort(phi)
         self.phi = phi[self.order]
 
     def window(self, n, half):
