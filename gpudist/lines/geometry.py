@@ -3,6 +3,8 @@ scoring Hough strengths, picking the points of each line, merging near-duplicate
 
 Plain float64 numpy; no OpenCL (the voting itself is in :mod:`gpudist.lines.hough`).
 """
+import math
+
 import numpy as np
 
 from ..models.radial import RadialModel
@@ -108,7 +110,7 @@ def fit_line(points, weights=None):
         q = p - mean
         cov = (wgt[:, None] * q).T @ q / wgt.sum()
     n, lowest = smallest_axis(cov)
-    return n, float(n @ mean), float(np.sqrt(max(lowest, 0.0)))
+    return n, float(n @ mean), math.sqrt(max(lowest, 0.0))
 
 
 def smallest_axis(cov):
@@ -316,25 +318,26 @@ def _bent_fit(p):
     """The total-least-squares line n . x = rho of the points ``p`` (N, 2) and the
     least-squares parabola v = a + b s + c s^2 in its frame (t along it, v across it; s = (t -
     t0) / half, t centred and scaled by its half-span): (n, rho, tdir, t0, half, (a, b, c),
-    (t_min, t_max))."""
+    (t_min, t_max)), every number a plain float (n and tdir pairs of them)."""
     n, rho, _ = fit_line(p)
-    tdir = np.array([-n[1], n[0]])
-    t = p[:, 0] * tdir[0] + p[:, 1] * tdir[1]
-    v = p[:, 0] * n[0] + p[:, 1] * n[1] - rho
-    lo, hi = t.min(), t.max()
+    n0, n1 = n.tolist()
+    x, y = p[:, 0], p[:, 1]
+    t = x * -n1 + y * n0
+    v = x * n0 + y * n1 - rho
+    lo, hi = float(np.minimum.reduce(t)), float(np.maximum.reduce(t))
     t0, half = 0.5 * (hi + lo), max(0.5 * (hi - lo), 1e-9)
     coef = _parabola((t - t0) / half, v)
-    return n, rho, tdir, t0, half, coef, (lo, hi)
+    return (n0, n1), rho, (-n1, n0), t0, half, coef.tolist(), (lo, hi)
 
 
 def _parabola(s, v):
     """Least-squares (a, b, c) of v = a + b s + c s^2 (normal equations; s in [-1, 1], so
     they are well conditioned), the minimum-norm solution when they are singular."""
     s2 = s * s
-    m1, m2, m3, m4 = s.sum(), s2.sum(), (s2 * s).sum(), (s2 * s2).sum()
-    gram = [[float(s.size), float(m1), float(m2)], [float(m1), float(m2), float(m3)],
-            [float(m2), float(m3), float(m4)]]
-    rhs = [float(v.sum()), float(v @ s), float(v @ s2)]
+    add = np.add.reduce                      # the sums of ndarray.sum, less overhead
+    m1, m2, m3, m4 = float(add(s)), float(add(s2)), float(add(s2 * s)), float(add(s2 * s2))
+    gram = [[float(s.size), m1, m2], [m1, m2, m3], [m2, m3, m4]]
+    rhs = [float(add(v)), float(v @ s), float(v @ s2)]
     out = _solve_spd3(gram, rhs)
     return np.linalg.lstsq(np.array(gram), np.array(rhs), rcond=None)[0] if out is None else out
 
@@ -433,10 +436,8 @@ def _grow_once(u, nc, owner, m, idx, sin_tol, angle_tol_deg, reach, index):
     ``index``: (AngleIndex of the normals, x, y and tolerance in its order, the largest
     tolerance)."""
     angles, x_s, y_s, tol_s, tol_max = index
-    n, rho, tdir, t0, half, coef, (lo, hi) = _bent_fit(u[idx])
     # plain floats for the scalar arithmetic (the same values: cheaper than numpy scalars)
-    (a, b, c), (n0, n1), (d0, d1) = coef.tolist(), n.tolist(), tdir.tolist()
-    lo, hi, t0, half = float(lo), float(hi), float(t0), float(half)
+    (n0, n1), rho, (d0, d1), t0, half, (a, b, c), (lo, hi) = _bent_fit(u[idx])
     span = hi - lo
     # the parabola's normal turns by at most atan(max |v'|) over the reach
     s_end = 1.0 + 2.0 * reach * span / max(2.0 * half, 1e-9)
@@ -448,7 +449,7 @@ def _grow_once(u, nc, owner, m, idx, sin_tol, angle_tol_deg, reach, index):
     ends = [s_lo, s_hi] + ([-b / (2.0 * c)] if c != 0 and s_lo < -b / (2.0 * c) < s_hi else [])
     bound = max(abs(a + e * (b + c * e)) for e in ends) + tol_max + 1.0
     near = []
-    for sl in angles.window(n, np.deg2rad(angle_tol_deg) + turn):
+    for sl in angles.window((n0, n1), np.deg2rad(angle_tol_deg) + turn):
         xs, ys = x_s[sl], y_s[sl]
         w = xs * n0 + ys * n1 - rho
         pre = np.nonzero(np.abs(w) <= bound)[0]
@@ -460,7 +461,7 @@ def _grow_once(u, nc, owner, m, idx, sin_tol, angle_tol_deg, reach, index):
     cand = angles.order[np.concatenate(near) if len(near) != 1 else near[0]]
     held = owner[cand]
     cand = cand[(held == m) | (held == -1)]
-    s = ((u[cand] @ tdir) - t0) / half
+    s = ((u[cand] @ np.array([d0, d1])) - t0) / half
     sin_d = parabola_normal_sine(nc[cand], (n0, n1), (d0, d1), (b + 2.0 * c * s) / half)
     return np.sort(cand[sin_d <= sin_tol])
 
@@ -470,7 +471,7 @@ def parabola_normal_sine(nc, n, tdir, slope):
     v(t) in the frame of a line (unit normal ``n``, direction ``tdir``, each a pair of floats
     or of (M,) arrays) where its slope dv/dt is ``slope`` (M,): that normal is (n - slope
     tdir) / sqrt(1 + slope^2)."""
-    root = np.sqrt(1.0 + slope ** 2)
+    root = np.sqrt(1.0 + slope * slope)          # slope ** 2, without the power call
     pn0, pn1 = (n[0] - slope * tdir[0]) / root, (n[1] - slope * tdir[1]) / root
     return np.abs(nc[:, 0] * pn1 - nc[:, 1] * pn0)
 
