@@ -15,7 +15,7 @@ from . import algebraic
 from .lineset import LineSet
 from .measure import corner_shift, corner_shift_gradient, unit_model
 from .moments import line_moments
-from .refine import LOSSES, distances_px, refine, refine_polished, robust_cost
+from .refine import LOSSES, distances_px, refine, refine_polished, robust_cost, rowdot
 from .result import FitResult
 
 #: the coarse centre search: a GRID x GRID pattern of algebraic solves, spacing min(w, h) / 16
@@ -156,7 +156,7 @@ def _algebraic_at(prob, center):
     ls, exponents, size = prob.ls, prob.exponents, prob.size
     center = np.asarray(center, dtype=np.float64)
     d = ls.points - center
-    scale = float(np.sqrt(np.mean(np.sum(d * d, axis=1))))     # RMS radius A (seed sec. 5)
+    scale = float(np.sqrt(np.mean(rowdot(d, d))))              # RMS radius A (seed sec. 5)
     if not scale > 0:
         scale = 1.0
     r_max = far_radius(center, size)
@@ -262,7 +262,7 @@ def _warm_candidate(prob):
     dropped, of the start's kind; the refinement starts from it (no algebraic step)."""
     center = prob.c0
     d = prob.ls.points - center
-    scale = float(np.sqrt(np.mean(np.sum(d * d, axis=1))))     # RMS radius A (seed sec. 5)
+    scale = float(np.sqrt(np.mean(rowdot(d, d))))              # RMS radius A (seed sec. 5)
     scale = scale if scale > 0 else 1.0
     k = np.asarray(prob.start.coeffs, dtype=np.float64)
     k = k / k[0]

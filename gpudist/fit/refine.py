@@ -26,6 +26,8 @@ _WEIGHT = {
     "cauchy": lambda z: 1.0 / (1.0 + z),
     "arctan": lambda z: 1.0 / (1.0 + z * z),
 }
+
+
 #: rho(z) of the same losses (for scoring)
 _RHO = {
     "linear": lambda z: z,
@@ -44,6 +46,13 @@ POLISH_TOL = 5e-4
 POLISH_ROUNDS = 1
 POLISH_HALVINGS = 6
 POLISH_SAMPLES = 32
+
+
+def rowdot(a, b):
+    """Row-wise dot products of (N, 2) arrays: np.sum(a * b, axis=1) to the bit (its
+    reduction starts from 0.0, which fixes the sign of a zero), ten times faster (numpy's
+    reduction over a short last axis is slow)."""
+    return (0.0 + a[:, 0] * b[:, 0]) + a[:, 1] * b[:, 1]
 
 
 def robust_cost(residuals_px, loss="linear", f_scale_px=1.0):
@@ -142,7 +151,7 @@ class _Projected:
         division kind): to first order the same distances in the distorted image (the
         source's pixels, whatever the model's scale)."""
         _, _, _, _, lr, v, _, nl, _, _ = self._state(p)
-        dist = np.sum(self._per_point(nl) * v, axis=1)
+        dist = rowdot(self._per_point(nl), v)
         if not scaled:
             return dist
         return dist / lr if self.kind == "polynomial" else dist * lr
@@ -212,11 +221,10 @@ class _Projected:
         """(distance n . v (N,), magnification m (N,), d distance / dp (N, P'), dm / dp)."""
         k, d, r, rp, lr, v, tl, nl, lo, hi = self._state(p)
         tp, npp = self._per_point(tl), self._per_point(nl)
-        nv = np.sum(npp * v, axis=1)
-        tv = np.sum(tp * v, axis=1)
+        nv, tv = rowdot(npp, v), rowdot(tp, v)
         # t . du/dp_j and n . du/dp_j for every point (N, P'), du/dp_j formed along t and n
         # only (t, n are constant along a line, so t . d(u - ubar) = t . du - wmean(t . du))
-        td, nd = np.sum(tp * d, axis=1), np.sum(npp * d, axis=1)
+        td, nd = rowdot(tp, d), rowdot(npp, d)
         if self.kind == "polynomial":
             radial = rp                                                   # du = r^e d
         else:
