@@ -249,10 +249,9 @@ def _corrected(edges, model):
     centre (0 where not ``ok``), their normals there, whether the model is defined at each,
     and its local magnification there (1 where not ``ok``): distances are compared in
     distorted pixels, corrected distances divided by it."""
-    u, nc, ok = model.correct(edges.points, edges.normals)
+    u, nc, ok, f = model.correct(edges.points, edges.normals, magnification=True)
     rel = u - model.center
-    f = model.magnification(np.hypot(*(edges.points - model.center).T))
-    ok &= np.isfinite(rel).all(axis=1) & np.isfinite(f) & (f > 0)
+    ok &= np.isfinite(rel[:, 0]) & np.isfinite(rel[:, 1]) & np.isfinite(f) & (f > 0)
     return np.where(ok[:, None], rel, 0.0), nc, ok, np.where(ok, f, 1.0)
 
 

@@ -114,7 +114,7 @@ class RadialModel(_json.JsonModel):
         with np.errstate(divide="ignore", invalid="ignore"):
             return 1.0 / lr, -dl / (lr * lr)
 
-    def correct(self, points, normals=None):
+    def correct(self, points, normals=None, magnification=False):
         """Undistort points and, when given, carry their unit normals through the
         correction's differential.
 
@@ -125,7 +125,8 @@ class RadialModel(_json.JsonModel):
         Returns
         -------
         (N, 2) undistorted points and (N,) bool, where the correction is defined (finite,
-        F > 0); with ``normals``: the points, (N, 2) unit normals and the mask.
+        F > 0); with ``normals``: the points, (N, 2) unit normals and the mask; with
+        ``magnification`` (and ``normals``) also F(r) at each point (:meth:`magnification`).
         """
         pts = as_points(points)
         d = pts - self.center
@@ -146,7 +147,8 @@ class RadialModel(_json.JsonModel):
         norm = np.hypot(nc[:, 0], nc[:, 1])
         ok &= np.isfinite(norm) & (norm > 0)
         with np.errstate(divide="ignore", invalid="ignore"):
-            return u, nc / norm[:, None], ok
+            nc = nc / norm[:, None]
+        return (u, nc, ok, f) if magnification else (u, nc, ok)
 
     def undistort_points(self, points):
         """Distorted pixel points (N, 2) -> undistorted points (N, 2) (closed form)."""
