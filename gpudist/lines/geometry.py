@@ -238,7 +238,9 @@ def extract_lines(u, nc, ok, peaks, n_theta, radius, n_rho, tol=2.0, angle_tol_d
     # column-major: each coordinate of a window is a contiguous run
     u_s, nc_s, tol_s = np.asfortranarray(u[order]), np.asfortranarray(nc[order]), tol[order]
     avail_s = avail[order]
-    half = np.deg2rad(angle_tol_deg) * 1.5 + np.pi / n_theta
+    # _select keeps only the normals within the angle tolerance of n: the window holds them
+    # all (the margin is far above the rounding of the angles and of the cosine test)
+    half = np.deg2rad(angle_tol_deg) + 1e-9
 
     def window(n):
         return index.window(n, half)
