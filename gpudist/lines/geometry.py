@@ -251,8 +251,11 @@ def extract_lines(u, nc, ok, peaks, n_theta, radius, n_rho, tol=2.0, angle_tol_d
         for sl in slices:
             if sl.stop <= sl.start:
                 continue
-            found.append(_select(u_s[sl], nc_s[sl], avail_s[sl], n, rho, tol_s[sl] + extra,
-                                 cos_tol) + sl.start)
+            within = tol_s[sl] + extra if extra else tol_s[sl]      # no copy for + 0
+            found.append(_select(u_s[sl], nc_s[sl], avail_s[sl], n, rho, within, cos_tol)
+                         + sl.start)
+        if len(found) == 1:
+            return found[0]
         return np.concatenate(found) if found else np.zeros(0, dtype=np.int64)
 
     lines = []
