@@ -203,8 +203,8 @@ class _Projected:
 
     def jacobian(self, p, scaled=True):
         """d residuals / dp (N, P + 2 or P); without ``scaled``, of the weighted distances
-        undivided by the magnification (undistorted units)."""
-        return self.evaluate(p)[2 if scaled else 3]
+        undivided by the magnification (undistorted units); a fresh array (only it copied)."""
+        return self._memoised("evaluate", p, self._evaluate)[2 if scaled else 3].copy()
 
     def evaluate(self, p):
         """Distances and their Jacobians from one pass: (scaled distances (N,), distances
