@@ -503,8 +503,9 @@ def with_runs(u, lines, gap=2.0, min_run=10):
     ``lines``: list of (index array, votes); returns the lines kept."""
     out = []
     for idx, votes in lines:
-        n, _, _ = fit_line(u[idx])
-        t = u[idx] @ np.array([-n[1], n[0]])
+        p = u[idx]
+        n, _, _ = fit_line(p)
+        t = p @ np.array([-n[1], n[0]])
         if _longest_run(t, gap) >= min_run:
             out.append((idx, votes))
     return out
@@ -518,9 +519,10 @@ def split_polarity(nc, lines, min_points=30):
     ``lines``: list of (index array, votes)."""
     out = []
     for idx, votes in lines:
-        mean = nc[idx].sum(axis=0)
-        ref = mean if np.hypot(*mean) > 0 else nc[idx[0]]
-        side = nc[idx] @ ref >= 0
+        q = nc[idx]
+        mean = q.sum(axis=0)
+        ref = mean if np.hypot(*mean) > 0 else q[0]
+        side = q @ ref >= 0
         for part in (idx[side], idx[~side]):
             if part.size >= min_points:
                 out.append((part, votes))
