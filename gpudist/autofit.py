@@ -205,7 +205,8 @@ def _pooled(detections, fit_points, most):
 
 def _outliers(model, arrays):
     """Indices of the lines far less straight than the others under ``model``."""
-    line_rms = np.array([np.sqrt(np.mean(d * d))
+    # np.mean's sum and division without its overhead (lines are never empty)
+    line_rms = np.array([np.sqrt(np.add.reduce(d * d) / d.size)
                          for d in measure.line_distances(model, arrays, source=True)])
     med = np.median(line_rms)
     mad = 1.4826 * np.median(np.abs(line_rms - med))

@@ -96,12 +96,17 @@ def strength_scores(peaks, n_k, n_theta, n_rho, top=20):
     return scores
 
 
+def mean_point(p):
+    """p.mean(axis=0) of (N, 2) points, the same sums and division with less overhead."""
+    return np.add.reduce(p, axis=0) / p.shape[0]
+
+
 def fit_line(points, weights=None):
     """Total-least-squares line through (N, 2) points: (unit normal n, offset rho) with
     n . x = rho, and the RMS distance of the points to it."""
     p = np.asarray(points, dtype=np.float64)
     if weights is None:
-        mean = np.add.reduce(p, axis=0) / p.shape[0]        # p.mean(axis=0), less overhead
+        mean = mean_point(p)
         q = p - mean
         cov = (q.T @ q) / p.shape[0]
     else:
@@ -293,7 +298,7 @@ def merge_lines(u, lines, tol=2.0, angle_tol_deg=1.0):
     lines = [(np.asarray(i), v) for i, v in lines]
     cos_tol = np.cos(np.deg2rad(angle_tol_deg))
     fits = [fit_line(u[i])[:2] for i, _ in lines]
-    means = [u[i].mean(axis=0) for i, _ in lines]
+    means = [mean_point(u[i]) for i, _ in lines]
     while len(lines) > 1:
         n = np.array([f[0] for f in fits])
         rho = np.array([f[1] for f in fits])
@@ -315,7 +320,7 @@ def merge_lines(u, lines, tol=2.0, angle_tol_deg=1.0):
         keep = [m for m in range(len(lines)) if m not in pair]
         lines = [lines[m] for m in keep] + [merged]
         fits = [fits[m] for m in keep] + [fit_line(u[merged[0]])[:2]]
-        means = [means[m] for m in keep] + [u[merged[0]].mean(axis=0)]
+        means = [means[m] for m in keep] + [mean_point(u[merged[0]])]
     return lines
 
 

@@ -5,7 +5,7 @@ every edge point on the same straight scene line, however far apart).
 import numpy as np
 
 from . import segments
-from .geometry import _parabola, fit_line, parabola_normal_sine
+from .geometry import _parabola, fit_line, mean_point, parabola_normal_sine
 
 #: pieces whose chords turn by more than this (degrees) are never one line
 JOIN_TURN_DEG = 10.0
@@ -112,8 +112,9 @@ def _continuation(u, nc, tol, sin_tol, growing, pending, table, own, may, ids):
 
 def _summary(u, nc, tol, idx):
     """(mean point, summed normal, fitted unit normal, largest tolerance) of line ``idx``."""
-    p = u[idx]
-    return p.mean(axis=0), nc[idx].sum(axis=0), fit_line(p)[0], float(np.max(tol[idx]))
+    p = u[idx]              # ufunc reductions: the sums of mean, sum and max, less overhead
+    return (mean_point(p), np.add.reduce(nc[idx], axis=0), fit_line(p)[0],
+            float(np.maximum.reduce(tol[idx])))
 
 
 class _Summaries:
