@@ -188,28 +188,29 @@ class LineDetector:
                                        angle_tol_deg=self.angle_tol,
                                        min_points=self.min_points_for(edges.size),
                                        max_lines=self.max_lines, scale=scale, angles=angles)
-        lines = geometry.merge_lines(rel, lines, tol=tol * float(np.median(scale[ok])))
+        unit = float(np.median(scale[ok]))        # corrected pixels per distorted pixel
+        lines = geometry.merge_lines(rel, lines, tol=tol * unit)
         if grow:
             lines = geometry.grow_lines(rel, nc, ok, lines, tol * scale, self.angle_tol,
                                         min_points=self.min_points_for(edges.size),
                                         angles=angles)
         span = self.min_span * float(np.hypot(*edges.size))
-        return self._finished(rel, nc, ok, scale, lines, tol, self.min_points_for(edges.size),
+        return self._finished(rel, nc, scale, unit, lines, tol, self.min_points_for(edges.size),
                               span)
 
-    def _finished(self, rel, nc, ok, scale, lines, tol, n_min, span):
+    def _finished(self, rel, nc, scale, unit, lines, tol, n_min, span):
         """The last steps of :meth:`extract` and :meth:`extend` on ``lines`` (list of (index
         array, votes)): split by polarity, pieces joined (``join``), lines shorter than
         ``span`` distorted pixels (0: none) or without a run of ``min_run`` points dropped,
-        strongest first. Returns (list of index arrays, scores)."""
+        strongest first (``unit``: the median scale of the usable points, corrected pixels
+        per distorted pixel). Returns (list of index arrays, scores)."""
         lines = geometry.split_polarity(nc, lines, n_min)
         if self.join:
             lines = join_lines(rel, nc, lines, tol * scale, self.angle_tol)
         if span:
-            lines = geometry.spanning(rel, lines, span * float(np.median(scale[ok])))
+            lines = geometry.spanning(rel, lines, span * unit)
         if self.min_run:
-            lines = geometry.with_runs(rel, lines, self.run_gap * float(np.median(scale[ok])),
-                                       self.min_run)
+            lines = geometry.with_runs(rel, lines, self.run_gap * unit, self.min_run)
         lines.sort(key=lambda t: (-t[1], -t[0].size))
         return [np.sort(i) for i, _ in lines], np.array([v for _, v in lines], dtype=np.int64)
 
@@ -230,7 +231,8 @@ class LineDetector:
         found = [t for t in found if t[0].size >= n_min]
         found = _ends_only(rel, found, geometry.grow_lines(rel, nc, ok, found, tol * scale,
                                                            self.angle_tol, min_points=n_min))
-        return self._finished(rel, nc, ok, scale, found, tol, n_min, 0.0)
+        return self._finished(rel, nc, scale, float(np.median(scale[ok])), found, tol, n_min,
+                              0.0)
 
     def detect(self, image, model=None, center=None):
         """:class:`Detection` of ``image``: with ``model`` None, the Hough strength search picks
