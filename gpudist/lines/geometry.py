@@ -241,7 +241,7 @@ def extract_lines(u, nc, ok, peaks, n_theta, radius, n_rho, tol=2.0, angle_tol_d
     index = AngleIndex(nc) if angles is None else angles
     order = index.order
     # column-major: each coordinate of a window is a contiguous run
-    u_s, nc_s, tol_s = np.asfortranarray(u[order]), np.asfortranarray(nc[order]), tol[order]
+    u_s, nc_s, tol_s = _column_major(u, order), _column_major(nc, order), tol[order]
     avail_s = avail[order]
     # _select keeps only the normals within the angle tolerance of n: the window holds them
     # all (the margin is far above the rounding of the angles and of the cosine test)
@@ -288,6 +288,14 @@ def extract_lines(u, nc, ok, peaks, n_theta, radius, n_rho, tol=2.0, angle_tol_d
                 avail_s[piece] = False
                 lines.append((np.sort(order[piece]), int(v)))
     return lines
+
+
+def _column_major(a, order):
+    """np.asfortranarray(a[order]) of (N, 2) ``a``, gathered column by column (several times
+    faster than a row gather and a transposing copy)."""
+    out = np.empty((order.size, 2), dtype=a.dtype, order="F")
+    out[:, 0], out[:, 1] = a[order, 0], a[order, 1]
+    return out
 
 
 def merge_lines(u, lines, tol=2.0, angle_tol_deg=1.0):
