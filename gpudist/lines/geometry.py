@@ -3,6 +3,8 @@ scoring Hough strengths, picking the points of each line, merging near-duplicate
 
 Plain float64 numpy; no OpenCL (the voting itself is in :mod:`gpudist.lines.hough`).
 """
+import math
+
 import numpy as np
 
 from ..models.radial import RadialModel
@@ -94,12 +96,17 @@ def strength_scores(peaks, n_k, n_theta, n_rho, top=20):
     return scores
 
 
+def mean_point(p):
+    """p.mean(axis=0) of (N, 2) points, the same sums and division with less overhead."""
+    return np.add.reduce(p, axis=0) / p.shape[0]
+
+
 def fit_line(points, weights=None):
     """Total-least-squares line through (N, 2) points: (unit normal n, offset rho) with
     n . x = rho, and the RMS distance of the points to it."""
     p = np.asarray(points, dtype=np.float64)
     if weights is None:
-        mean = np.add.reduce(p, axis=0) / p.shape[0]        # p.mean(axis=0), less overhead
+        mean = mean_point(p)
         q = p - mean
         cov = (q.T @ q) / p.shape[0]
     else:
@@ -108,7 +115,7 @@ def fit_line(points, weights=None):
         q = p - mean
         cov = (wgt[:, None] * q).T @ q / wgt.sum()
     n, lowest = smallest_axis(cov)
-    return n, float(n @ mean), float(np.sqrt(max(lowest, 0.0)))
+    return n, float(n @ mean), math.sqrt(max(lowest, 0.0))
 
 
 def smallest_axis(cov):
@@ -159,13 +166,24 @@ def _longest_run(t, gap):
                                                                      initial=0)))
 
 
+def _stable_argsort(keys):
+    """np.argsort(keys, kind="stable") of a 1-d float array: the (several times faster)
+    default sort where no two keys tie, which then gives the same order (NaNs sort last:
+    two tie when the last two keys are NaN); the stable sort itself otherwise."""
+    order = np.argsort(keys)
+    ks = keys[order]
+    if ks.size > 1 and (np.any(ks[1:] == ks[:-1]) or np.isnan(ks[-2:]).all()):
+        return np.argsort(keys, kind="stable")
+    return order
+
+
 class AngleIndex:
     """Points sorted by the angle of their normal (mod pi), for the points whose normal lies
     within an angle of a given one (a contiguous window, or two across 0 / pi)."""
 
     def __init__(self, normals):
         phi = np.mod(np.arctan2(normals[:, 1], normals[:, 0]), np.pi)
-        self.order = np.argsort(phi, kind="stable")
+        self.order = _stable_argsort(phi)
         self.phi = phi[self.order]
 
     def window(self, n, half):
@@ -223,9 +241,11 @@ def extract_lines(u, nc, ok, peaks, n_theta, radius, n_rho, tol=2.0, angle_tol_d
     index = AngleIndex(nc) if angles is None else angles
     order = index.order
     # column-major: each coordinate of a window is a contiguous run
-    u_s, nc_s, tol_s = np.asfortranarray(u[order]), np.asfortranarray(nc[order]), tol[order]
+    u_s, nc_s, tol_s = _column_major(u, order), _column_major(nc, order), tol[order]
     avail_s = avail[order]
-    half = np.deg2rad(angle_tol_deg) * 1.5 + np.pi / n_theta
+    # _select keeps only the normals within the angle tolerance of n: the window holds them
+    # all (the margin is far above the rounding of the angles and of the cosine test)
+    half = np.deg2rad(angle_tol_deg) + 1e-9
 
     def window(n):
         return index.window(n, half)
@@ -236,8 +256,11 @@ def extract_lines(u, nc, ok, peaks, n_theta, radius, n_rho, tol=2.0, angle_tol_d
         for sl in slices:
             if sl.stop <= sl.start:
                 continue
-            found.append(_select(u_s[sl], nc_s[sl], avail_s[sl], n, rho, tol_s[sl] + extra,
-                                 cos_tol) + sl.start)
+            within = tol_s[sl] + extra if extra else tol_s[sl]      # no copy for + 0
+            found.append(_select(u_s[sl], nc_s[sl], avail_s[sl], n, rho, within, cos_tol)
+                         + sl.start)
+        if len(found) == 1:
+            return found[0]
         return np.concatenate(found) if found else np.zeros(0, dtype=np.int64)
 
     lines = []
@@ -267,6 +290,14 @@ def extract_lines(u, nc, ok, peaks, n_theta, radius, n_rho, tol=2.0, angle_tol_d
     return lines
 
 
+def _column_major(a, order):
+    """np.asfortranarray(a[order]) of (N, 2) ``a``, gathered column by column (several times
+    faster than a row gather and a transposing copy)."""
+    out = np.empty((order.size, 2), dtype=a.dtype, order="F")
+    out[:, 0], out[:, 1] = a[order, 0], a[order, 1]
+    return out
+
+
 def merge_lines(u, lines, tol=2.0, angle_tol_deg=1.0):
     """Merge lines whose points all lie within ``tol`` of each other's fitted line and whose
     directions agree within ``angle_tol_deg`` (near-duplicates of one straight edge).
@@ -275,7 +306,7 @@ def merge_lines(u, lines, tol=2.0, angle_tol_deg=1.0):
     lines = [(np.asarray(i), v) for i, v in lines]
     cos_tol = np.cos(np.deg2rad(angle_tol_deg))
     fits = [fit_line(u[i])[:2] for i, _ in lines]
-    means = [u[i].mean(axis=0) for i, _ in lines]
+    means = [mean_point(u[i]) for i, _ in lines]
     while len(lines) > 1:
         n = np.array([f[0] for f in fits])
         rho = np.array([f[1] for f in fits])
@@ -297,7 +328,7 @@ def merge_lines(u, lines, tol=2.0, angle_tol_deg=1.0):
         keep = [m for m in range(len(lines)) if m not in pair]
         lines = [lines[m] for m in keep] + [merged]
         fits = [fits[m] for m in keep] + [fit_line(u[merged[0]])[:2]]
-        means = [means[m] for m in keep] + [u[merged[0]].mean(axis=0)]
+        means = [means[m] for m in keep] + [mean_point(u[merged[0]])]
     return lines
 
 
@@ -305,25 +336,26 @@ def _bent_fit(p):
     """The total-least-squares line n . x = rho of the points ``p`` (N, 2) and the
     least-squares parabola v = a + b s + c s^2 in its frame (t along it, v across it; s = (t -
     t0) / half, t centred and scaled by its half-span): (n, rho, tdir, t0, half, (a, b, c),
-    (t_min, t_max))."""
+    (t_min, t_max)), every number a plain float (n and tdir pairs of them)."""
     n, rho, _ = fit_line(p)
-    tdir = np.array([-n[1], n[0]])
-    t = p[:, 0] * tdir[0] + p[:, 1] * tdir[1]
-    v = p[:, 0] * n[0] + p[:, 1] * n[1] - rho
-    lo, hi = t.min(), t.max()
+    n0, n1 = n.tolist()
+    x, y = p[:, 0], p[:, 1]
+    t = x * -n1 + y * n0
+    v = x * n0 + y * n1 - rho
+    lo, hi = float(np.minimum.reduce(t)), float(np.maximum.reduce(t))
     t0, half = 0.5 * (hi + lo), max(0.5 * (hi - lo), 1e-9)
     coef = _parabola((t - t0) / half, v)
-    return n, rho, tdir, t0, half, coef, (lo, hi)
+    return (n0, n1), rho, (-n1, n0), t0, half, coef.tolist(), (lo, hi)
 
 
 def _parabola(s, v):
     """Least-squares (a, b, c) of v = a + b s + c s^2 (normal equations; s in [-1, 1], so
     they are well conditioned), the minimum-norm solution when they are singular."""
     s2 = s * s
-    m1, m2, m3, m4 = s.sum(), s2.sum(), (s2 * s).sum(), (s2 * s2).sum()
-    gram = [[float(s.size), float(m1), float(m2)], [float(m1), float(m2), float(m3)],
-            [float(m2), float(m3), float(m4)]]
-    rhs = [float(v.sum()), float(v @ s), float(v @ s2)]
+    add = np.add.reduce                      # the sums of ndarray.sum, less overhead
+    m1, m2, m3, m4 = float(add(s)), float(add(s2)), float(add(s2 * s)), float(add(s2 * s2))
+    gram = [[float(s.size), m1, m2], [m1, m2, m3], [m2, m3, m4]]
+    rhs = [float(add(v)), float(v @ s), float(v @ s2)]
     out = _solve_spd3(gram, rhs)
     return np.linalg.lstsq(np.array(gram), np.array(rhs), rcond=None)[0] if out is None else out
 
@@ -422,10 +454,8 @@ def _grow_once(u, nc, owner, m, idx, sin_tol, angle_tol_deg, reach, index):
     ``index``: (AngleIndex of the normals, x, y and tolerance in its order, the largest
     tolerance)."""
     angles, x_s, y_s, tol_s, tol_max = index
-    n, rho, tdir, t0, half, coef, (lo, hi) = _bent_fit(u[idx])
     # plain floats for the scalar arithmetic (the same values: cheaper than numpy scalars)
-    (a, b, c), (n0, n1), (d0, d1) = coef.tolist(), n.tolist(), tdir.tolist()
-    lo, hi, t0, half = float(lo), float(hi), float(t0), float(half)
+    (n0, n1), rho, (d0, d1), t0, half, (a, b, c), (lo, hi) = _bent_fit(u[idx])
     span = hi - lo
     # the parabola's normal turns by at most atan(max |v'|) over the reach
     s_end = 1.0 + 2.0 * reach * span / max(2.0 * half, 1e-9)
@@ -437,7 +467,7 @@ def _grow_once(u, nc, owner, m, idx, sin_tol, angle_tol_deg, reach, index):
     ends = [s_lo, s_hi] + ([-b / (2.0 * c)] if c != 0 and s_lo < -b / (2.0 * c) < s_hi else [])
     bound = max(abs(a + e * (b + c * e)) for e in ends) + tol_max + 1.0
     near = []
-    for sl in angles.window(n, np.deg2rad(angle_tol_deg) + turn):
+    for sl in angles.window((n0, n1), np.deg2rad(angle_tol_deg) + turn):
         xs, ys = x_s[sl], y_s[sl]
         w = xs * n0 + ys * n1 - rho
         pre = np.nonzero(np.abs(w) <= bound)[0]
@@ -449,7 +479,7 @@ def _grow_once(u, nc, owner, m, idx, sin_tol, angle_tol_deg, reach, index):
     cand = angles.order[np.concatenate(near) if len(near) != 1 else near[0]]
     held = owner[cand]
     cand = cand[(held == m) | (held == -1)]
-    s = ((u[cand] @ tdir) - t0) / half
+    s = ((u[cand] @ np.array([d0, d1])) - t0) / half
     sin_d = parabola_normal_sine(nc[cand], (n0, n1), (d0, d1), (b + 2.0 * c * s) / half)
     return np.sort(cand[sin_d <= sin_tol])
 
@@ -459,7 +489,7 @@ def parabola_normal_sine(nc, n, tdir, slope):
     v(t) in the frame of a line (unit normal ``n``, direction ``tdir``, each a pair of floats
     or of (M,) arrays) where its slope dv/dt is ``slope`` (M,): that normal is (n - slope
     tdir) / sqrt(1 + slope^2)."""
-    root = np.sqrt(1.0 + slope ** 2)
+    root = np.sqrt(1.0 + slope * slope)          # slope ** 2, without the power call
     pn0, pn1 = (n[0] - slope * tdir[0]) / root, (n[1] - slope * tdir[1]) / root
     return np.abs(nc[:, 0] * pn1 - nc[:, 1] * pn0)
 
@@ -486,8 +516,9 @@ def with_runs(u, lines, gap=2.0, min_run=10):
     ``lines``: list of (index array, votes); returns the lines kept."""
     out = []
     for idx, votes in lines:
-        n, _, _ = fit_line(u[idx])
-        t = u[idx] @ np.array([-n[1], n[0]])
+        p = u[idx]
+        n, _, _ = fit_line(p)
+        t = p @ np.array([-n[1], n[0]])
         if _longest_run(t, gap) >= min_run:
             out.append((idx, votes))
     return out
@@ -501,9 +532,10 @@ def split_polarity(nc, lines, min_points=30):
     ``lines``: list of (index array, votes)."""
     out = []
     for idx, votes in lines:
-        mean = nc[idx].sum(axis=0)
-        ref = mean if np.hypot(*mean) > 0 else nc[idx[0]]
-        side = nc[idx] @ ref >= 0
+        q = nc[idx]
+        mean = q.sum(axis=0)
+        ref = mean if np.hypot(*mean) > 0 else q[0]
+        side = q @ ref >= 0
         for part in (idx[side], idx[~side]):
             if part.size >= min_points:
                 out.append((part, votes))
