@@ -26,6 +26,19 @@ def test_corrected_normals_follow_the_differential(model, rng):
     np.testing.assert_allclose(np.linalg.norm(nc, axis=1), 1.0)
 
 
+@pytest.mark.parametrize("with_normals", [True, False])
+def test_correct_gives_the_magnification_it_used(with_normals, rng):
+    """correct(..., magnification=True) appends F(r), the value magnification() gives, and
+    leaves the other results as they are without it."""
+    model = RadialModel((310.0, 190.0), [1.0, 0.0, -1.5e-6], kind="division")
+    pts = rng.uniform([0, 0], [640, 480], (50, 2))
+    args = (pts, np.tile([[1.0, 0.0]], (50, 1))) if with_normals else (pts,)
+    *plain, f = model.correct(*args, magnification=True)
+    np.testing.assert_array_equal(f, model.magnification(np.hypot(*(pts - model.center).T)))
+    for a, b in zip(plain, model.correct(*args)):
+        np.testing.assert_array_equal(a, b)
+
+
 def test_centre_point_is_defined():
     m = RadialModel((10.0, 10.0), [1.0, 0.0, 1e-4])
     u, nc, ok = m.correct([[10.0, 10.0]], [[1.0, 0.0]])

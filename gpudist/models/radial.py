@@ -126,14 +126,15 @@ class RadialModel(_json.JsonModel):
         -------
         (N, 2) undistorted points and (N,) bool, where the correction is defined (finite,
         F > 0); with ``normals``: the points, (N, 2) unit normals and the mask; with
-        ``magnification`` (and ``normals``) also F(r) at each point (:meth:`magnification`).
+        ``magnification``, F(r) at each point (:meth:`magnification`) after them.
         """
         pts = as_points(points)
         d = pts - self.center
         r = np.hypot(d[:, 0], d[:, 1])
         if normals is None:                  # the points only: no derivative needed
             f = self.magnification(r)
-            return self.center + f[:, None] * d, np.isfinite(f) & (f > 0)
+            u, ok = self.center + f[:, None] * d, np.isfinite(f) & (f > 0)
+            return (u, ok, f) if magnification else (u, ok)
         f, df = self.correction(r)
         u = self.center + f[:, None] * d
         ok = np.isfinite(f) & (f > 0)
