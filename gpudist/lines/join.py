@@ -9,6 +9,7 @@ from .geometry import _parabola, fit_line, mean_point, parabola_normal_sine
 
 #: pieces whose chords turn by more than this (degrees) are never one line
 JOIN_TURN_DEG = 10.0
+#: ... as its tangent and cosine, fixed at import (a later change of JOIN_TURN_DEG is not seen)
 _TAN_TURN, _COS_TURN = np.tan(np.deg2rad(JOIN_TURN_DEG)), np.cos(np.deg2rad(JOIN_TURN_DEG))
 #: the union's RMS distance to its parabola may exceed the pieces' own (pooled) by this factor
 JOIN_RMS_GROWTH = 1.25
