@@ -12,12 +12,17 @@ Prints one table with the time per image:
     moved the model (corner displacement against the fit of the same scene without it); the
     "floor" columns fit oracle lines (:func:`fit_floor`: gathering right, is the refit?);
 (c) line-less images (noise, circles, a bird close-up) with their verdicts;
+(d) photo sets of calibrated cameras (Zhang's five photos and his published camera; OpenCV's
+    left chessboard samples and two OpenCV calibrations of them, 5 and 8 coefficients):
+    fit_image on all the photos of a set, the largest difference of the corrections where
+    calibration data lie and at the frame's edge (:func:`gpudist.evaluate.camera_agreement`);
 then the issue's targets and whether each is met. Works with today's API and tomorrow's: the
 verdict is ``res.determined`` or ``res.fit.determined`` when they exist (n/a otherwise); a
 ``ValueError`` from fit_image (too few lines) counts as a refusal.
 
 Run: .venv/bin/python bench/bench_autofit.py [--quick] [--suite bench|tests] [--only TEXT]
-     [--size WxH] [--no-photos] [--no-lineless] [--out NAME] [--compare OLD.json]
+     [--size WxH] [--no-photos] [--no-lineless] [--no-cameras] [--out NAME]
+     [--compare OLD.json]
 (the whole bench: about 1.5 to 2.5 minutes on the shared 2-core machine; figures other than
 the times are deterministic.)
 """
@@ -32,8 +37,9 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 import timing  # noqa: E402
 
 import gpudist  # noqa: E402
-from gpudist.evaluate import (center_error, corner_displacement_error,  # noqa: E402
-                              ipol_lines_in_image, lr_error, shape_error, straightness)
+from gpudist.evaluate import (camera_agreement, center_error,  # noqa: E402
+                              corner_displacement_error, ipol_lines_in_image, lr_error,
+                              shape_error, straightness)
 from gpudist.imageio import read_image  # noqa: E402
 from gpudist.lines.suite import (TARGET_CENTER, TARGET_LR, TARGET_MOVE, Case,  # noqa: E402
                                  lineless_images, suite)
@@ -45,6 +51,9 @@ PHOTOS = (("building", "building_lines_a.txt", "polynomial", 1.39, 7.5),
           ("chicago", "chicago_lines.txt", "division", 14.8, 15.0))
 TARGET_PHOTO = {"building": 1.39, "rubiks": 2.63, "chicago": 5.0}
 TARGET_SECONDS = 1.5
+#: Zhang 1998's published camera (data/README.md): K and k1, k2 of his five photos
+ZHANG_K = [[832.5, 0.204494, 303.959], [0, 832.53, 206.585], [0, 0, 1]]
+ZHANG_DIST = [-0.228601, 0.190353, 0, 0]
 
 
 def verdict(res):
@@ -104,6 +113,61 @@ def bench_photos(repeats):
             "verdict": verdict_text(res, refusal), "refusal": refusal,
             "model": None if res is None else res.model.to_dict()})
     return rows
+
+
+def _calibrations():
+    """[(name, photo paths, [(label, CameraModel)])]: photo sets whose camera a calibration
+    knows (Zhang's published one; OpenCV's two of its chessboard samples, made from the
+    same corners with 5 and with 8 coefficients)."""
+    from gpudist.profiles.opencv import read_opencv
+    out = []
+    zhang = sorted((DATA / "zhang1998").glob("CalibIm*.png"))
+    if zhang:
+        out.append(("zhang1998 CalibIm1-5", zhang, [("Zhang 1998, published", gpudist.CameraModel(
+            ZHANG_K, ZHANG_DIST, image_size=(640, 480)))]))
+    left = sorted((DATA / "chessboard_opencv").glob("left*.jpg"))
+    profiles = DATA / "lens_profiles" / "opencv"
+    cams = [(label, read_opencv(profiles / f)) for label, f in (
+        ("OpenCV, 5 coefficients", "left_camera.yml"),
+        ("OpenCV, rational (8)", "left_camera_rational.xml")) if (profiles / f).is_file()]
+    if left and cams:
+        out.append(("chessboard_opencv left01-14", left, cams))
+    return out
+
+
+def bench_cameras():
+    """Rows for (d): fit_image on all the photos of a set at once, against each calibration
+    of their camera (:func:`gpudist.evaluate.camera_agreement`)."""
+    rows = []
+    for name, paths, cams in _calibrations():
+        photos = [read_image(p) for p in paths]
+        t0 = time.perf_counter()
+        res = gpudist.fit_image(photos)
+        seconds = time.perf_counter() - t0
+        size = photos[0].shape[1::-1]
+        for label, cam in cams:
+            agree = camera_agreement(res.model, cam, size)
+            rows.append({"name": name, "calibration": label, "photos": len(photos),
+                         "lines": len(res.lines.lines), "verdict": verdict_text(res, None),
+                         "corner_shift": res.fit.corner_shift,
+                         "corner_shift_std": res.fit.corner_shift_std, "seconds": seconds,
+                         **agree})
+    return rows
+
+
+def print_cameras(rows):
+    if not rows:
+        return
+    print("(d) calibrated cameras: fit_image on all the photos of a set, against a calibration "
+          "of their camera (px; both at magnification 1 at their centres): inside = largest "
+          "difference of the corrections within 0.7 of the centre-to-corner radius, edge = of "
+          "the sources of the corrected frame's edge; the calibration's and the fit's own "
+          "move of the frame's edge")
+    for r in rows:
+        print(f"  {r['name']:<28s} {r['calibration']:<24s} inside {r['inside']:6.2f}  edge "
+              f"{r['boundary']:6.2f}  calibration {r['camera_shift']:6.1f}  fit "
+              f"{r['corner_shift']:6.1f} +- {r['corner_shift_std']:.1f}  {r['verdict']:<12s} "
+              f"{r['lines']:4d} lines {r['photos']:2d} photos {r['seconds']:5.2f} s")
 
 
 def select(cases, quick=False, only=None, size=None):
@@ -286,6 +350,8 @@ def main():
     ap.add_argument("--size", type=_size, help="render the cases at WxH instead")
     ap.add_argument("--no-photos", action="store_true", help="skip the IPOL photos")
     ap.add_argument("--no-lineless", action="store_true", help="skip the line-less images")
+    ap.add_argument("--no-cameras", action="store_true",
+                    help="skip the photo sets of calibrated cameras")
     ap.add_argument("--no-floor", action="store_true",
                     help="skip fit_lines on oracle lines (the floor columns)")
     ap.add_argument("--out", default="autofit", help="bench/results/OUT.json (default autofit)")
@@ -298,7 +364,9 @@ def main():
     cases = bench_suite(select(suite(args.suite), args.quick, args.only, args.size),
                         floor=not args.no_floor)
     lineless = [] if args.no_lineless else bench_lineless()
+    cameras = [] if args.no_cameras else bench_cameras()
     print_table(photos, cases, lineless)
+    print_cameras(cameras)
     goals = targets(photos, cases, lineless)
     print("\ntargets (issue 9)")
     for goal, measured, met in goals:
@@ -309,7 +377,7 @@ def main():
         compare(args.compare, photos, cases, lineless)
     timing.write_json(args.out, {
         "environment": timing.environment(), "photos": photos, "rendered": cases,
-        "lineless": lineless,
+        "lineless": lineless, "cameras": cameras,
         "targets": [{"target": g, "measured": m, "met": bool(ok)} for g, m, ok in goals]})
 
 

@@ -90,6 +90,46 @@ def lr_error(fitted, true, size, samples=65):
     return float(np.max(rel)) if np.all(np.isfinite(rel)) else float("inf")
 
 
+def camera_agreement(fitted, camera, size, reach=0.7, samples=65):
+    """How far a fitted radial model is from a calibrated camera's distortion (e.g. a
+    published calibration, :class:`gpudist.CameraModel`), both at magnification 1 at their
+    centres (``fitted`` at unit zoom; the camera's undistorted pixels through its own K):
+
+    - ``"inside"``: the largest distance between the two corrections of a frame point
+      (:func:`frame_points`) within ``reach`` times the centre-to-corner radius of the camera's
+      principal point, where a calibration's data usually lie;
+    - ``"boundary"``: the largest distance, over the frame's edge, between the two sources of
+      a point of the corrected frame (where its content comes from: the sense of the fit's
+      corner shift for a barrel correction);
+    - ``"camera_shift"``: the camera's own largest move of the frame's edge in that sense.
+
+    Pixels; inf where the fitted model is not one-to-one over the frame."""
+    pts = frame_points(size, samples)
+    w, h = as_size(size)
+    fit = unit_zoom(fitted)
+    if not fit.is_invertible(frame_radius(fit.center, size)):
+        return {"inside": np.inf, "boundary": np.inf,
+                "camera_shift": _largest_move(camera, pts, w, h)}
+    pp = np.asarray(camera.principal_point, dtype=np.float64)
+    near = np.hypot(*(pts - pp).T) <= reach * frame_radius(pp, size)
+    inside = np.hypot(*(fit.undistort_points(pts[near]) - camera.undistort_points(pts[near])).T)
+    edge = _edge(pts, w, h)
+    boundary = np.hypot(*(fit.distort_points(edge) - camera.distort_points(edge)).T)
+    return {"inside": float(np.max(inside)), "boundary": float(np.max(boundary)),
+            "camera_shift": _largest_move(camera, pts, w, h)}
+
+
+def _edge(pts, w, h):
+    """The points of :func:`frame_points` on the frame's outer edge."""
+    on = (pts[:, 0] <= -0.5) | (pts[:, 0] >= w - 0.5) | (pts[:, 1] <= -0.5) | (pts[:, 1] >= h - 0.5)
+    return pts[on]
+
+
+def _largest_move(camera, pts, w, h):
+    edge = _edge(pts, w, h)
+    return float(np.max(np.hypot(*(camera.distort_points(edge) - edge).T)))
+
+
 def shape_error(fitted, true, size, samples=256):
     """The shape of the correction alone, each model about its own centre:
     max over r in [0, r_max] of |g_fit(r) / g_true(r) - 1|, g(r) the undistorted radius of

@@ -1,9 +1,13 @@
 """Calibration on real data: Zhang's own (published result reproduced) and OpenCV's chessboard
-photos (against cv2.calibrateCamera on the same corners); chessboard detection."""
+photos (against cv2.calibrateCamera on the same corners); chessboard detection; the automatic
+fit of Zhang's photos against his published camera."""
 import numpy as np
 import pytest
 
+import gpudist
+from gpudist import CameraModel
 from gpudist.calib import board_points, calibrate, detect_boards, find_chessboard
+from gpudist.evaluate import camera_agreement
 
 cv2 = pytest.importorskip("cv2")
 
@@ -21,6 +25,26 @@ def _zhang(folder):
     model = np.loadtxt(folder / "Model.txt").reshape(-1, 2)
     views = [np.loadtxt(folder / f"data{i}.txt").reshape(-1, 2) for i in range(1, 6)]
     return model, views
+
+
+def _zhang_camera():
+    z = ZHANG_PUBLISHED
+    return CameraModel([[z["fx"], z["skew"], z["cx"]], [0, z["fy"], z["cy"]], [0, 0, 1]],
+                       [z["k1"], z["k2"], 0, 0], image_size=(640, 480))
+
+
+@pytest.mark.slow
+def test_automatic_fit_agrees_with_zhangs_published_calibration(shared_data):
+    """fit_image on Zhang's five photos alone (no target model, no corners) against his
+    published camera: within 1 px where his data lie, the frame's edge within 2 px, and the
+    reported corner shift within 3 of its standard errors plus 1 px of his (measured: 0.70,
+    1.15 px; 20.47 +- 0.18 against 20.69 px)."""
+    photos = [cv2.imread(str(shared_data / "zhang1998" / f"CalibIm{i}.png")) for i in range(1, 6)]
+    res = gpudist.fit_image(photos)
+    agree = camera_agreement(res.model, _zhang_camera(), (640, 480))
+    assert res.fit.determined, res.fit.message
+    assert agree["inside"] < 1.0 and agree["boundary"] < 2.0, agree
+    assert abs(res.fit.corner_shift - agree["camera_shift"]) < 3 * res.fit.corner_shift_std + 1.0
 
 
 def test_zhang_published_result(shared_data):

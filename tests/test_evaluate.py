@@ -3,9 +3,9 @@ expected value for a known perturbation, straightness of points the model did no
 import numpy as np
 import pytest
 
-from gpudist import RadialModel, read_lines
-from gpudist.evaluate import (center_error, corner_displacement_error, frame_radius, lr_error,
-                              shape_error, straightness, unit_zoom)
+from gpudist import CameraModel, RadialModel, read_lines
+from gpudist.evaluate import (camera_agreement, center_error, corner_displacement_error,
+                              frame_radius, lr_error, shape_error, straightness, unit_zoom)
 
 SIZE = (640, 480)
 C = np.array([331.0, 229.0])
@@ -140,3 +140,17 @@ def test_ipol_points_lie_on_our_edges_once_flipped(shared_data, name, points):
     flipped = np.concatenate(ipol_lines_in_image(raw, img.shape[0]))
     assert np.median(tree.query(flipped)[0]) < 0.4
     assert np.median(tree.query(np.concatenate(raw))[0]) > 1.5
+
+
+def test_camera_agreement_of_the_identity_and_of_a_zoom():
+    """No distortion on either side: nothing differs, whatever the fitted model's zoom; a
+    barrel camera against the identity: the edge's sources differ by the camera's own move."""
+    K = [[500.0, 0, 319.5], [0, 500.0, 239.5], [0, 0, 1]]
+    flat = CameraModel(K, [0, 0, 0, 0], image_size=(640, 480))
+    for k0 in (1.0, 2.0):
+        agree = camera_agreement(RadialModel((319.5, 239.5), [k0]), flat, (640, 480))
+        assert max(agree.values()) < 1e-9, agree
+    barrel = CameraModel(K, [-0.2, 0, 0, 0], image_size=(640, 480))
+    agree = camera_agreement(RadialModel((319.5, 239.5), [1.0]), barrel, (640, 480))
+    assert agree["camera_shift"] > 10 and agree["inside"] > 1
+    assert agree["boundary"] == pytest.approx(agree["camera_shift"], abs=1e-9)
