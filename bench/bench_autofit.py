@@ -32,6 +32,8 @@ import sys
 import time
 from pathlib import Path
 
+import numpy as np
+
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 import timing  # noqa: E402
@@ -39,8 +41,9 @@ import timing  # noqa: E402
 import gpudist  # noqa: E402
 from gpudist.evaluate import (camera_agreement, center_error,  # noqa: E402
                               corner_displacement_error, ipol_lines_in_image, lr_error,
-                              shape_error, straightness)
+                              shape_error, straightness, unit_zoom)
 from gpudist.imageio import read_image  # noqa: E402
+from gpudist.lines.geometry import fit_line  # noqa: E402
 from gpudist.lines.suite import (TARGET_CENTER, TARGET_LR, TARGET_MOVE, Case,  # noqa: E402
                                  lineless_images, suite)
 
@@ -135,6 +138,41 @@ def _calibrations():
     return out
 
 
+def _corner_rows(name, paths):
+    """Lines of calibration-target corners in the photos of set ``name`` (points the fit
+    never sees): Zhang's own corner files, grouped by the rows and columns of his model
+    plane; OpenCV's detector (9 x 6, sub-pixel) on the chessboard samples. [(N, 2)]."""
+    import cv2
+    rows = []
+    if name.startswith("zhang"):
+        model = np.loadtxt(DATA / "zhang1998" / "Model.txt").reshape(-1, 2)
+        for i in range(1, len(paths) + 1):
+            seen = np.loadtxt(DATA / "zhang1998" / f"data{i}.txt").reshape(-1, 2)
+            for axis in (0, 1):
+                keys = np.round(model[:, axis], 4)
+                rows += [seen[keys == k] for k in np.unique(keys)]
+        return rows
+    stop = (cv2.TERM_CRITERIA_EPS + cv2.TERM_CRITERIA_MAX_ITER, 50, 1e-4)
+    for p in paths:
+        grey = cv2.imread(str(p), cv2.IMREAD_GRAYSCALE)
+        found, c = cv2.findChessboardCorners(grey, (9, 6))
+        if found:
+            c = cv2.cornerSubPix(grey, c, (5, 5), (-1, -1), stop).reshape(6, 9, 2)
+            c = c.astype(np.float64)
+            rows += [c[i] for i in range(6)] + [c[:, j] for j in range(9)]
+    return rows
+
+
+def _rows_rms(correct, rows):
+    """RMS distance of the corrected points of each row to its own fitted line, pixels."""
+    d2 = []
+    for p in rows:
+        q = correct(p)
+        n, rho, _ = fit_line(q)
+        d2.append((q @ n - rho) ** 2)
+    return float(np.sqrt(np.mean(np.concatenate(d2))))
+
+
 def bench_cameras():
     """Rows for (d): fit_image on all the photos of a set at once, against each calibration
     of their camera (:func:`gpudist.evaluate.camera_agreement`)."""
@@ -145,12 +183,18 @@ def bench_cameras():
         res = gpudist.fit_image(photos)
         seconds = time.perf_counter() - t0
         size = photos[0].shape[1::-1]
+        corners = _corner_rows(name, paths)
+        ours = unit_zoom(res.model).undistort_points
         for label, cam in cams:
             agree = camera_agreement(res.model, cam, size)
             rows.append({"name": name, "calibration": label, "photos": len(photos),
                          "lines": len(res.lines.lines), "verdict": verdict_text(res, None),
                          "corner_shift": res.fit.corner_shift,
                          "corner_shift_std": res.fit.corner_shift_std, "seconds": seconds,
+                         "corner_rows": len(corners),
+                         "rows_none": _rows_rms(lambda p: p, corners),
+                         "rows_fit": _rows_rms(ours, corners),
+                         "rows_calibration": _rows_rms(cam.undistort_points, corners),
                          **agree})
     return rows
 
@@ -162,12 +206,16 @@ def print_cameras(rows):
           "of their camera (px; both at magnification 1 at their centres): inside = largest "
           "difference of the corrections within 0.7 of the centre-to-corner radius, edge = of "
           "the sources of the corrected frame's edge; the calibration's and the fit's own "
-          "move of the frame's edge")
+          "move of the frame's edge; then the straightness of the target's corner rows, which "
+          "the fit never saw and the calibration was made from")
     for r in rows:
         print(f"  {r['name']:<28s} {r['calibration']:<24s} inside {r['inside']:6.2f}  edge "
               f"{r['boundary']:6.2f}  calibration {r['camera_shift']:6.1f}  fit "
               f"{r['corner_shift']:6.1f} +- {r['corner_shift_std']:.1f}  {r['verdict']:<12s} "
               f"{r['lines']:4d} lines {r['photos']:2d} photos {r['seconds']:5.2f} s")
+        print(f"  {'':<28s} {'':<24s} target corners on {r['corner_rows']} rows and columns, "
+              f"RMS px to their lines: none {r['rows_none']:.3f}, fit {r['rows_fit']:.3f}, "
+              f"calibration {r['rows_calibration']:.3f}")
 
 
 def select(cases, quick=False, only=None, size=None):
