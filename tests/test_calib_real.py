@@ -7,7 +7,7 @@ import pytest
 import gpudist
 from gpudist import CameraModel
 from gpudist.calib import board_points, calibrate, detect_boards, find_chessboard
-from gpudist.evaluate import camera_agreement
+from gpudist.evaluate import camera_agreement, straightness, unit_zoom
 
 cv2 = pytest.importorskip("cv2")
 
@@ -38,13 +38,22 @@ def test_automatic_fit_agrees_with_zhangs_published_calibration(shared_data):
     """fit_image on Zhang's five photos alone (no target model, no corners) against his
     published camera: within 1 px where his data lie, the frame's edge within 2 px, and the
     reported corner shift within 3 of its standard errors plus 1 px of his (measured: 0.70,
-    1.15 px; 20.47 +- 0.18 against 20.69 px)."""
+    1.15 px; 20.47 +- 0.18 against 20.69 px); his corner rows as straight as under his camera."""
     photos = [cv2.imread(str(shared_data / "zhang1998" / f"CalibIm{i}.png")) for i in range(1, 6)]
     res = gpudist.fit_image(photos)
     agree = camera_agreement(res.model, _zhang_camera(), (640, 480))
     assert res.fit.determined, res.fit.message
     assert agree["inside"] < 1.0 and agree["boundary"] < 2.0, agree
     assert abs(res.fit.corner_shift - agree["camera_shift"]) < 3 * res.fit.corner_shift_std + 1.0
+    # Zhang's corners, which the fit never saw, lie on the rows and columns of his plane: as
+    # straight under the fit as under his camera, made from them (0.104 against 0.108 px)
+    model, views = _zhang(shared_data / "zhang1998")
+    rows = [v[np.round(model[:, a], 4) == k] for v in views for a in (0, 1)
+            for k in np.unique(np.round(model[:, a], 4))]
+    unit = unit_zoom(res.model)
+    fit_rms, zhang_rms = (straightness(None, [f(p) for p in rows]) for f in (
+        unit.undistort_points, _zhang_camera().undistort_points))
+    assert fit_rms < 1.05 * zhang_rms, (fit_rms, zhang_rms)
 
 
 def test_zhang_published_result(shared_data):
