@@ -13,7 +13,8 @@ Prints one table with the time per image:
     "floor" columns fit oracle lines (:func:`fit_floor`: gathering right, is the refit?);
 (c) line-less images (noise, circles, a bird close-up) with their verdicts;
 (d) photo sets of calibrated cameras (Zhang's five photos and his published camera; OpenCV's
-    left chessboard samples and two OpenCV calibrations of them, 5 and 8 coefficients):
+    left chessboard samples and two OpenCV calibrations of them, 5 and 8 coefficients;
+    Bouguet's 20 photos and cv2.calibrateCamera on their corners):
     fit_image on all the photos of a set, the largest difference of the corrections where
     calibration data lie and at the frame's edge (:func:`gpudist.evaluate.camera_agreement`);
 then the issue's targets and whether each is met. Works with today's API and tomorrow's: the
@@ -119,40 +120,45 @@ def bench_photos(repeats):
 
 
 def _calibrations():
-    """[(name, photo paths, [(label, CameraModel)])]: photo sets whose camera a calibration
-    knows (Zhang's published one; OpenCV's two of its chessboard samples, made from the
-    same corners with 5 and with 8 coefficients)."""
+    """[(name, photo paths, [(label, CameraModel)], corner rows)]: photo sets whose camera a
+    calibration knows, with lines of the target's corners (points the fit never sees, (N, 2)
+    arrays)."""
+    sets = (_zhang_set(), _opencv_left_set(), _bouguet_set())
+    return [s for s in sets if s is not None]
+
+
+def _zhang_set():
+    """Zhang's five photos, his published camera, his corner files grouped by the rows and
+    columns of his model plane."""
+    paths = sorted((DATA / "zhang1998").glob("CalibIm*.png"))
+    if not paths:
+        return None
+    model = np.loadtxt(DATA / "zhang1998" / "Model.txt").reshape(-1, 2)
+    rows = []
+    for i in range(1, len(paths) + 1):
+        seen = np.loadtxt(DATA / "zhang1998" / f"data{i}.txt").reshape(-1, 2)
+        for axis in (0, 1):
+            keys = np.round(model[:, axis], 4)
+            rows += [seen[keys == k] for k in np.unique(keys)]
+    camera = gpudist.CameraModel(ZHANG_K, ZHANG_DIST, image_size=(640, 480))
+    return "zhang1998 CalibIm1-5", paths, [("Zhang 1998, published", camera)], rows
+
+
+def _opencv_left_set():
+    """OpenCV's left chessboard samples, its two calibrations of them (5 and 8 coefficients,
+    ../shared/data/lens_profiles/opencv), the corners by OpenCV's detector (9 x 6,
+    sub-pixel)."""
+    import cv2
     from gpudist.profiles.opencv import read_opencv
-    out = []
-    zhang = sorted((DATA / "zhang1998").glob("CalibIm*.png"))
-    if zhang:
-        out.append(("zhang1998 CalibIm1-5", zhang, [("Zhang 1998, published", gpudist.CameraModel(
-            ZHANG_K, ZHANG_DIST, image_size=(640, 480)))]))
-    left = sorted((DATA / "chessboard_opencv").glob("left*.jpg"))
+    paths = sorted((DATA / "chessboard_opencv").glob("left*.jpg"))
     profiles = DATA / "lens_profiles" / "opencv"
     cams = [(label, read_opencv(profiles / f)) for label, f in (
         ("OpenCV, 5 coefficients", "left_camera.yml"),
         ("OpenCV, rational (8)", "left_camera_rational.xml")) if (profiles / f).is_file()]
-    if left and cams:
-        out.append(("chessboard_opencv left01-14", left, cams))
-    return out
-
-
-def _corner_rows(name, paths):
-    """Lines of calibration-target corners in the photos of set ``name`` (points the fit
-    never sees): Zhang's own corner files, grouped by the rows and columns of his model
-    plane; OpenCV's detector (9 x 6, sub-pixel) on the chessboard samples. [(N, 2)]."""
-    import cv2
-    rows = []
-    if name.startswith("zhang"):
-        model = np.loadtxt(DATA / "zhang1998" / "Model.txt").reshape(-1, 2)
-        for i in range(1, len(paths) + 1):
-            seen = np.loadtxt(DATA / "zhang1998" / f"data{i}.txt").reshape(-1, 2)
-            for axis in (0, 1):
-                keys = np.round(model[:, axis], 4)
-                rows += [seen[keys == k] for k in np.unique(keys)]
-        return rows
+    if not (paths and cams):
+        return None
     stop = (cv2.TERM_CRITERIA_EPS + cv2.TERM_CRITERIA_MAX_ITER, 50, 1e-4)
+    rows = []
     for p in paths:
         grey = cv2.imread(str(p), cv2.IMREAD_GRAYSCALE)
         found, c = cv2.findChessboardCorners(grey, (9, 6))
@@ -160,7 +166,29 @@ def _corner_rows(name, paths):
             c = cv2.cornerSubPix(grey, c, (5, 5), (-1, -1), stop).reshape(6, 9, 2)
             c = c.astype(np.float64)
             rows += [c[i] for i in range(6)] + [c[:, j] for j in range(9)]
-    return rows
+    return "chessboard_opencv left01-14", paths, cams, rows
+
+
+def _bouguet_set():
+    """Bouguet's 20 photos (13 x 12 inner corners), cv2.calibrateCamera (5 coefficients) on
+    the corners gpudist's detector finds, the rows and columns of those corners."""
+    import cv2
+    from gpudist.calib import board_points, detect_boards
+    paths = sorted((DATA / "calib_bouguet").glob("Image*.tif"))
+    if not paths:
+        return None
+    pattern = (13, 12)
+    det = detect_boards(paths, pattern)
+    obj = [board_points(pattern, 1.0)[ids].astype(np.float32) for ids in det.ids]
+    _, K, dist, _, _ = cv2.calibrateCamera(
+        obj, [np.asarray(c, np.float32) for c in det.corners], det.image_size, None, None)
+    camera = gpudist.CameraModel.from_opencv(K, dist.ravel(), image_size=det.image_size)
+    rows = []
+    for c, ids in zip(det.corners, det.ids):
+        c, ids = np.asarray(c, np.float64), np.asarray(ids)
+        for along in (ids % pattern[0], ids // pattern[0]):
+            rows += [c[along == k] for k in np.unique(along) if np.sum(along == k) >= 5]
+    return "calib_bouguet Image1-20", paths, [("cv2.calibrateCamera (5)", camera)], rows
 
 
 def _rows_rms(correct, rows):
@@ -177,13 +205,12 @@ def bench_cameras():
     """Rows for (d): fit_image on all the photos of a set at once, against each calibration
     of their camera (:func:`gpudist.evaluate.camera_agreement`)."""
     rows = []
-    for name, paths, cams in _calibrations():
+    for name, paths, cams, corners in _calibrations():
         photos = [read_image(p) for p in paths]
         t0 = time.perf_counter()
         res = gpudist.fit_image(photos)
         seconds = time.perf_counter() - t0
         size = photos[0].shape[1::-1]
-        corners = _corner_rows(name, paths)
         ours = unit_zoom(res.model).undistort_points
         for label, cam in cams:
             agree = camera_agreement(res.model, cam, size)
