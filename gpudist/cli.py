@@ -325,9 +325,10 @@ def _add_fit(sub):
                        "refinement); print the report and write the model as JSON. When the "
                        "data do not determine the model it says UNDETERMINED, writes nothing "
                        "(unless --force) and exits with status 3.")
-    p.add_argument("source", nargs="?", metavar="IMAGE|VIDEO",
+    p.add_argument("source", nargs="*", metavar="IMAGE|VIDEO",
                    help="fit from the pixels alone: edges and straight lines are found "
-                   "automatically in this photo, or in --frames frames of this video")
+                   "automatically in this photo, in several photos of one camera (their "
+                   "lines pooled; one size), or in --frames frames of this video")
     p.add_argument("--lines", metavar="FILE",
                    help="line points in the primitives format (number of lines; per line "
                    "its point count, then x y pairs)")
@@ -386,7 +387,7 @@ def _fit_image_size(args):
 
 def _cmd_fit(args):
     from .fit import fit_lines, read_lines
-    if getattr(args, "source", None) is not None:
+    if getattr(args, "source", None):
         return _cmd_fit_pixels(args)
     for flag, value in (("--frames", args.frames), ("--overlay", args.overlay),
                         ("--lines-out", args.lines_out)):
@@ -442,37 +443,37 @@ def _fit_outputs(args, inputs):
 
 
 def _cmd_fit_pixels(args):
-    """``gpudist fit IMAGE|VIDEO``: lines found automatically (gpudist.lines), then the fit."""
-    import numpy as np
-
+    """``gpudist fit IMAGE...|VIDEO``: lines found automatically (gpudist.lines), then the
+    fit."""
     from .autofit import fit_image
-    from .imageio import read_image
-    from .lines.frames import VIDEO_SUFFIXES, is_video, sample_frames
+    from .lines.frames import is_video, sample_frames
     if args.lines is not None:
         raise ValueError("expected either --lines FILE or an IMAGE/VIDEO, got both")
     if args.image is not None:
         raise ValueError("--image goes with --lines; with a positional IMAGE, --undistorted "
                          "writes that image undistorted")
-    outs = _fit_outputs(args, [args.source])
-    if is_video(args.source):
+    sources = args.source
+    outs = _fit_outputs(args, sources)
+    videos = [src for src in sources if is_video(src)]
+    if videos and len(sources) > 1:
+        raise ValueError(f"expected one VIDEO, or photos of one camera, got {len(sources)} "
+                         f"inputs with the video {videos[0]!r}")
+    if videos:
         from .video.probe import probe
-        frames, taken = sample_frames(args.source, 5 if args.frames is None else args.frames,
-                                      total=probe(args.source).frames)
-        print(f"{args.source}: {len(frames)} frames ({', '.join(map(str, taken))})")
+        src = sources[0]
+        frames, taken = sample_frames(src, 5 if args.frames is None else args.frames,
+                                      total=probe(src).frames)
+        print(f"{src}: {len(frames)} frames ({', '.join(map(str, taken))})")
     else:
         if args.frames is not None:
-            raise ValueError(f"--frames goes with a VIDEO, got the image {args.source!r}")
-        try:
-            image = read_image(args.source)
-        except ValueError as exc:
-            raise ValueError(f"{exc} (nor is its extension a video's: "
-                             f"{', '.join(VIDEO_SUFFIXES)})") from exc
-        if image.dtype not in (np.uint8, np.uint16, np.float32):
-            image = image.astype(np.float32)
-        frames = [image]
+            raise ValueError(f"--frames goes with a VIDEO, got the image {sources[0]!r}")
+        frames = [_photo(src) for src in sources]
+        _same_size(frames, sources)
+        if len(frames) > 1:
+            print(f"{len(frames)} photos of one camera: their lines are pooled")
     h, w = frames[0].shape[:2]
     if args.size is not None and tuple(args.size) != (w, h):
-        raise ValueError(f"--size {args.size[0]}x{args.size[1]} does not match {args.source} "
+        raise ValueError(f"--size {args.size[0]}x{args.size[1]} does not match {sources[0]} "
                          f"({w}x{h})")
     res = fit_image(frames, kind=args.kind, center=args.center,
                     optimize_center=args.optimize_center or args.center is None,
@@ -483,6 +484,30 @@ def _cmd_fit_pixels(args):
         return EXIT_UNDETERMINED
     _write_fit_pixels_outputs(args, outs, res, frames)
     return EXIT_OK
+
+
+def _photo(src):
+    """The photo at ``src`` in a dtype the fit takes (others as float32)."""
+    import numpy as np
+
+    from .imageio import read_image
+    from .lines.frames import VIDEO_SUFFIXES
+    try:
+        image = read_image(src)
+    except ValueError as exc:
+        raise ValueError(f"{exc} (nor is its extension a video's: "
+                         f"{', '.join(VIDEO_SUFFIXES)})") from exc
+    return image if image.dtype in (np.uint8, np.uint16, np.float32) else \
+        image.astype(np.float32)
+
+
+def _same_size(frames, sources):
+    """Refuse photos of another size than the first (one camera, one frame size)."""
+    h, w = frames[0].shape[:2]
+    for img, src in zip(frames[1:], sources[1:]):
+        if img.shape[:2] != (h, w):
+            raise ValueError(f"{src}: expected a photo of the first's size {w}x{h} (one "
+                             f"camera), got {img.shape[1]}x{img.shape[0]}")
 
 
 def _write_fit_pixels_outputs(args, outs, res, frames):

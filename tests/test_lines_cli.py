@@ -1,4 +1,4 @@
-"""`gpudist fit IMAGE` and `gpudist fit VIDEO --frames N`: lines found automatically."""
+"""`gpudist fit IMAGE...` and `gpudist fit VIDEO --frames N`: lines found automatically."""
 import json
 
 import numpy as np
@@ -95,6 +95,29 @@ def test_fit_video_pools_frames(tmp_path, capsys):
     text = capsys.readouterr().out
     assert rc == 0, text
     assert "3 frames (0, " in text and "from 3 image(s)" in text
+
+
+def test_fit_several_photos_of_one_camera(scene_png, tmp_path, capsys):
+    """Photos pooled (the lines of each, one model); another size or a video among them is
+    refused and nothing is written."""
+    import cv2
+    second = tmp_path / "second.png"
+    img = cv2.imread(str(scene_png))
+    cv2.imwrite(str(second), cv2.flip(img, 1))      # its mirror image: nearly the same lens
+    m = tmp_path / "m.json"
+    assert main(["fit", str(scene_png), str(second), "-o", str(m)]) == 0
+    text = capsys.readouterr().out
+    assert "2 photos of one camera" in text and "from 2 image(s)" in text and m.is_file()
+    small = tmp_path / "small.png"
+    cv2.imwrite(str(small), img[:200, :300])
+    m2 = tmp_path / "m2.json"
+    assert main(["fit", str(scene_png), str(small), "-o", str(m2)]) == 2
+    assert "small.png: expected a photo of the first's size 640x480" in capsys.readouterr().err
+    clip = tmp_path / "clip.mp4"
+    clip.write_bytes(b"")
+    assert main(["fit", str(scene_png), str(clip), "-o", str(m2)]) == 2
+    assert "expected one VIDEO, or photos of one camera" in capsys.readouterr().err
+    assert not m2.exists()
 
 
 def test_sample_frames_errors_and_spread(tmp_path, shared_data):
