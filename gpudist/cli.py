@@ -469,6 +469,7 @@ def _cmd_fit_pixels(args):
             raise ValueError(f"--frames goes with a VIDEO, got the image {sources[0]!r}")
         frames = [_photo(src) for src in sources]
         _same_size(frames, sources)
+        _distinct(frames, sources)
         if len(frames) > 1:
             print(f"{len(frames)} photos of one camera: their lines are pooled")
     h, w = frames[0].shape[:2]
@@ -508,6 +509,19 @@ def _same_size(frames, sources):
         if img.shape[:2] != (h, w):
             raise ValueError(f"{src}: expected a photo of the first's size {w}x{h} (one "
                              f"camera), got {img.shape[1]}x{img.shape[0]}")
+
+
+def _distinct(frames, sources):
+    """Refuse a photo given twice (the same path, or another file of the same pixels): its
+    lines would count twice, shrinking the standard errors as if it were new evidence."""
+    import hashlib
+    seen = {}
+    for img, src in zip(frames, sources):
+        key = (img.shape, img.dtype.str, hashlib.blake2b(img.tobytes(), digest_size=16).digest())
+        if key in seen:
+            raise ValueError(f"{src}: the same photo as {seen[key]}; expected distinct photos "
+                             "(a repeated photo's lines would count twice)")
+        seen[key] = src
 
 
 def _write_fit_pixels_outputs(args, outs, res, frames):

@@ -120,6 +120,18 @@ def test_fit_several_photos_of_one_camera(scene_png, tmp_path, capsys):
     assert not m2.exists()
 
 
+def test_fit_refuses_a_photo_given_twice(scene_png, tmp_path, capsys):
+    """The same photo twice (one path twice, or a copy) would count its lines twice and shrink
+    the standard errors: refused by name, nothing written."""
+    copy = tmp_path / "copy.png"
+    copy.write_bytes(scene_png.read_bytes())
+    m = tmp_path / "m.json"
+    for args in ([str(scene_png), str(scene_png)], [str(scene_png), str(copy)]):
+        assert main(["fit", *args, "-o", str(m)]) == 2
+        assert "the same photo as" in capsys.readouterr().err
+    assert not m.exists()
+
+
 def test_sample_frames_errors_and_spread(tmp_path, shared_data):
     pytest.importorskip("av")
     from gpudist.lines.frames import is_video, sample_frames
