@@ -41,7 +41,7 @@ import timing  # noqa: E402
 
 import gpudist  # noqa: E402
 from gpudist.evaluate import (camera_agreement, center_error,  # noqa: E402
-                              corner_displacement_error, ipol_lines_in_image, lr_error,
+                              corner_displacement_error, frame_radius, ipol_lines_in_image, lr_error,
                               shape_error, straightness, unit_zoom)
 from gpudist.imageio import read_image  # noqa: E402
 from gpudist.lines.geometry import fit_line  # noqa: E402
@@ -214,11 +214,14 @@ def bench_cameras():
         ours = unit_zoom(res.model).undistort_points
         for label, cam in cams:
             agree = camera_agreement(res.model, cam, size)
+            pp = cam.principal_point
+            reach = float(np.max(np.hypot(*(np.concatenate(corners) - pp).T))
+                          / frame_radius(pp, size))
             rows.append({"name": name, "calibration": label, "photos": len(photos),
                          "lines": len(res.lines.lines), "verdict": verdict_text(res, None),
                          "corner_shift": res.fit.corner_shift,
                          "corner_shift_std": res.fit.corner_shift_std, "seconds": seconds,
-                         "corner_rows": len(corners),
+                         "corner_rows": len(corners), "data_reach": reach,
                          "rows_none": _rows_rms(lambda p: p, corners),
                          "rows_fit": _rows_rms(ours, corners),
                          "rows_calibration": _rows_rms(cam.undistort_points, corners),
@@ -243,6 +246,9 @@ def print_cameras(rows):
         print(f"  {'':<28s} {'':<24s} target corners on {r['corner_rows']} rows and columns, "
               f"RMS px to their lines: none {r['rows_none']:.3f}, fit {r['rows_fit']:.3f}, "
               f"calibration {r['rows_calibration']:.3f}")
+        print(f"  {'':<28s} {'':<24s} the corners reach {r['data_reach']:.2f} of the "
+              "centre-to-corner radius: beyond, the calibration is extrapolated (its edge "
+              "and its move)")
 
 
 def select(cases, quick=False, only=None, size=None):
