@@ -400,6 +400,10 @@ def _cmd_fit(args):
         raise ValueError("--image and --undistorted go together: expected both or neither")
     outs = _fit_outputs(args, [args.lines, args.image])
     size, image = _fit_image_size(args)
+    if image is not None:
+        import numpy as np
+        _check_image_outputs(outs, image if image.dtype in (np.uint8, np.uint16, np.float32)
+                             else image.astype(np.float32))
     res = fit_lines(read_lines(args.lines), image_size=size, center=args.center,
                     optimize_center=args.optimize_center, kind=args.kind,
                     params=tuple(args.params or (2, 4)), zoom=args.zoom, loss=args.loss)
@@ -476,6 +480,7 @@ def _cmd_fit_pixels(args):
     if args.size is not None and tuple(args.size) != (w, h):
         raise ValueError(f"--size {args.size[0]}x{args.size[1]} does not match {sources[0]} "
                          f"({w}x{h})")
+    _check_image_outputs(outs, frames[0])
     res = fit_image(frames, kind=args.kind, center=args.center,
                     optimize_center=args.optimize_center or args.center is None,
                     params=None if args.params is None else tuple(args.params),
@@ -485,6 +490,18 @@ def _cmd_fit_pixels(args):
         return EXIT_UNDETERMINED
     _write_fit_pixels_outputs(args, outs, res, frames)
     return EXIT_OK
+
+
+def _check_image_outputs(outs, first):
+    """Refuse, before the fit, an --undistorted (of ``first``'s kind) or --overlay (BGR uint8)
+    path whose format cannot hold it: else the model would be written and the run fail."""
+    import numpy as np
+
+    from .imageio import check_writable
+    if "--undistorted" in outs:
+        check_writable(outs["--undistorted"], first)
+    if "--overlay" in outs:
+        check_writable(outs["--overlay"], np.zeros((1, 1, 3), np.uint8))
 
 
 def _photo(src):

@@ -80,6 +80,24 @@ def write_image(path, img, overwrite=True):
     return path
 
 
+def check_writable(path, like):
+    """Refuse (ValueError, as :func:`write_image` would) a ``path`` whose format cannot hold an
+    image of the dtype and channels of ``like``, before any work: a 2 x 2 image of that kind
+    is encoded, nothing is written."""
+    path = as_output_path(path)
+    like = np.asarray(like)
+    tiny = np.zeros((2, 2) + like.shape[2:3], dtype=like.dtype)
+    if tiny.dtype.kind == "f" and path.suffix.lower() not in _FLOAT_FORMATS:
+        raise ValueError(f"{path}: {tiny.dtype} samples need one of {', '.join(_FLOAT_FORMATS)}; "
+                         f"expected uint8/uint16 for {path.suffix or 'no extension'}")
+    try:
+        _encode(path, tiny)
+    except ValueError:
+        raise ValueError(f"{path}: OpenCV cannot write this format "
+                         f"({path.suffix or 'no extension'}) for a {tiny.dtype} image of "
+                         f"{tiny.shape[2] if tiny.ndim == 3 else 1} channel(s)") from None
+
+
 def _encode(path, img):
     """The bytes of ``img`` in the format of ``path``'s extension."""
     cv2 = optional("cv2")

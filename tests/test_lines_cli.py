@@ -163,3 +163,15 @@ def test_sample_frames_names_a_corrupt_frame(tmp_path):
     # decoding is sequential: frame 23 lies past the damage
     with pytest.raises(CorruptVideoError, match=r"bad.mp4: frame \d+ could not be decoded"):
         sample_frames(bad, 2)
+
+
+@pytest.mark.parametrize("flag", ["--undistorted", "--overlay"])
+def test_fit_refuses_an_image_format_it_cannot_write_before_the_fit(scene_png, tmp_path, capsys,
+                                                                   flag):
+    """An --undistorted or --overlay extension OpenCV cannot write is refused before the fit:
+    the model is not left behind by a run that fails (exit 2)."""
+    m = tmp_path / "m.json"
+    assert main(["fit", str(scene_png), "-o", str(m), flag, str(tmp_path / "out.xyz")]) == 2
+    out, err = capsys.readouterr()
+    assert "cannot write this format" in err and "automatic lines" not in out
+    assert not m.exists() and list(tmp_path.iterdir()) == []
