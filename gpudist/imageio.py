@@ -4,6 +4,7 @@ otherwise; every write goes to a temporary file renamed into place (nothing half
 Arrays keep the file's channel order as OpenCV gives it (BGR for colour files); the engine is
 channel-agnostic, so a read -> undistort -> write round trip keeps colours.
 """
+import functools
 import struct
 import zlib
 
@@ -87,6 +88,8 @@ def check_writable(path, like):
     path = as_output_path(path)
     like = np.asarray(like)
     tiny = np.zeros((2, 2) + like.shape[2:3], dtype=like.dtype)
+    if optional("cv2") is not None:
+        _check_depth(path, tiny.dtype)
     if tiny.dtype.kind == "f" and path.suffix.lower() not in _FLOAT_FORMATS:
         raise ValueError(f"{path}: {tiny.dtype} samples need one of {', '.join(_FLOAT_FORMATS)}; "
                          f"expected uint8/uint16 for {path.suffix or 'no extension'}")
@@ -98,6 +101,35 @@ def check_writable(path, like):
                          f"{tiny.shape[2] if tiny.ndim == 3 else 1} channel(s)") from None
 
 
+def _check_depth(path, dtype):
+    if dtype == np.uint16 and not _keeps_16_bit(path.suffix.lower()):
+        raise ValueError(f"{path}: {path.suffix or 'no extension'} holds 8-bit samples (OpenCV "
+                         "would saturate this uint16 image); expected .png, .tif or .ppm, or "
+                         "a uint8 image")
+
+
+@functools.lru_cache(maxsize=None)
+def _keeps_16_bit(suffix):
+    """Whether OpenCV writes uint16 samples as such in this format: a 1 x 1 probe, encoded and
+    decoded (.jpg, .bmp, .webp fall back to 8 bits, every sample over 255 made white)."""
+    cv2 = optional("cv2")
+    log = getattr(getattr(cv2, "utils", None), "logging", None)
+    level = log.getLogLevel() if log is not None else None
+    try:
+        if log is not None:
+            log.setLogLevel(log.LOG_LEVEL_SILENT)       # the probe's fallback warning
+        ok, buf = cv2.imencode(suffix or ".", np.full((1, 1), 1000, np.uint16))
+        if not ok:
+            return True         # the encoder refuses the probe: _encode says what it says
+        back = cv2.imdecode(buf, cv2.IMREAD_UNCHANGED)
+    except cv2.error:
+        return True
+    finally:
+        if log is not None:
+            log.setLogLevel(level)
+    return back is None or back.dtype == np.uint16
+
+
 def _encode(path, img):
     """The bytes of ``img`` in the format of ``path``'s extension."""
     cv2 = optional("cv2")
@@ -105,6 +137,7 @@ def _encode(path, img):
         if path.suffix.lower() != ".png":
             raise ValueError(f"{path}: without OpenCV only .png can be written")
         return _png_bytes(img)
+    _check_depth(path, img.dtype)
     try:
         ok, buf = cv2.imencode(path.suffix or ".", img)
     except cv2.error as exc:

@@ -65,3 +65,16 @@ def test_float_image_is_refused_or_keeps_its_levels(tmp_path):
     back = read_image(tmp_path / "f.png")
     assert back.dtype == np.uint8 and np.unique(back).size > 2, \
         f"float data written as {np.unique(back)} (OpenCV's CV_8U fallback, 0/1 bytes)"
+
+
+@pytest.mark.parametrize("name", ["out.jpg", "out.bmp", "out.webp"])
+def test_write_refuses_16_bit_samples_a_format_would_saturate(name, tmp_path):
+    """OpenCV writes a uint16 image to an 8-bit format by saturating it (white where > 255):
+    refused, nothing written; .png and .tif keep the 16 bits."""
+    pytest.importorskip("cv2")
+    img = np.full((8, 8, 3), 1000, np.uint16)
+    with pytest.raises(ValueError, match="holds 8-bit samples"):
+        write_image(tmp_path / name, img)
+    assert list(tmp_path.iterdir()) == []
+    for ok in ("out.png", "out.tif"):
+        assert read_image(write_image(tmp_path / ok, img)).max() == 1000
