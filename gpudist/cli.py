@@ -338,9 +338,11 @@ def _add_fit(sub):
                    help="IMAGE/VIDEO: write the edges and each detected line in its own "
                    "colour over the (first) frame")
     p.add_argument("--lines-out", metavar="LINES.txt",
-                   help="IMAGE/VIDEO: write the detected lines in the primitives format")
+                   help="IMAGE/VIDEO: write the detected lines (of every photo or frame) "
+                   "in the primitives format")
     p.add_argument("--size", type=_size_arg, metavar="WxH",
-                   help="image size (default: the size of --image)")
+                   help="image size (default: the size of --image; with a positional "
+                   "IMAGE or VIDEO, checked against its frames)")
     p.add_argument("--center", type=_finite_arg, nargs=2, metavar=("X", "Y"),
                    help="distortion centre, pixels (default: the image centre)")
     p.add_argument("--optimize-center", action="store_true",
@@ -362,7 +364,8 @@ def _add_fit(sub):
                    metavar="MODEL.json")
     p.add_argument("--image", metavar="IMG", help="an image to undistort with the model")
     p.add_argument("--undistorted", metavar="OUT.png",
-                   help="where to write the undistorted --image")
+                   help="where to write the undistorted --image; with a positional IMAGE, "
+                   "that photo (the first) undistorted")
     p.add_argument("--framing", default="crop", choices=("crop", "fit", "same"),
                    help="undistorted images: the largest output with a source for every pixel "
                    "(default), all of the source, or the input's grid")
