@@ -103,7 +103,9 @@ def camera_agreement(fitted, camera, size, reach=0.7, samples=65):
       corner shift for a barrel correction);
     - ``"camera_shift"``: the camera's own largest move of the frame's edge in that sense.
 
-    Pixels; inf where the fitted model is not one-to-one over the frame."""
+    Pixels; inf where the fitted model is not one-to-one over the frame; NaN where the camera's
+    own inverse does not converge inside, or it has no source at the edge (a camera that folds
+    within the frame)."""
     pts = frame_points(size, samples)
     w, h = as_size(size)
     fit = unit_zoom(fitted)

@@ -5,7 +5,8 @@ import pytest
 
 from gpudist import CameraModel, RadialModel, read_lines
 from gpudist.evaluate import (camera_agreement, center_error, corner_displacement_error,
-                              frame_radius, lr_error, shape_error, straightness, unit_zoom)
+                              frame_points, frame_radius, lr_error, shape_error, straightness,
+                              unit_zoom)
 
 SIZE = (640, 480)
 C = np.array([331.0, 229.0])
@@ -154,3 +155,29 @@ def test_camera_agreement_of_the_identity_and_of_a_zoom():
     agree = camera_agreement(RadialModel((319.5, 239.5), [1.0]), barrel, (640, 480))
     assert agree["camera_shift"] > 10 and agree["inside"] > 1
     assert agree["boundary"] == pytest.approx(agree["camera_shift"], abs=1e-9)
+
+
+@pytest.mark.parametrize("kind", ["polynomial", "division"])
+def test_camera_agreement_of_a_radial_model_fitted_to_the_camera(kind):
+    """A radial model least-squares fitted to a barrel camera's own correction (principal point
+    off the frame's centre, any zoom) agrees with it to a small fraction of a pixel, inside and
+    at the edge; a model 10 px off its centre does not; a camera folding inside the frame gives
+    NaN, not a figure."""
+    from scipy.optimize import least_squares
+    cam = CameraModel([[500.0, 0, 300.0], [0, 500.0, 200.0], [0, 0, 1]], [-0.2, 0.05, 0, 0],
+                      image_size=SIZE)
+    pts = frame_points(SIZE, 33)
+    target = cam.undistort_points(pts)
+
+    def model(x, zoom=1.0):
+        k = np.array([1.0, 0, x[2] * 1e-6, 0, x[3] * 1e-12, 0, x[4] * 1e-18])
+        return RadialModel(x[:2], k * zoom if kind == "polynomial" else k / zoom, kind=kind)
+    x = least_squares(lambda x: (model(x).undistort_points(pts) - target).ravel(),
+                      [319.5, 239.5, 0, 0, 0]).x
+    agree = camera_agreement(model(x, 1.7), cam, SIZE)
+    assert agree["inside"] < 0.1 and agree["boundary"] < 0.1 and agree["camera_shift"] > 30
+    off = camera_agreement(model(x + [0, 10, 0, 0, 0]), cam, SIZE)
+    assert off["inside"] > 1
+    folds = CameraModel([[500.0, 0, 319.5], [0, 500.0, 239.5], [0, 0, 1]], [-1.0, 0, 0, 0],
+                        image_size=SIZE)
+    assert np.isnan(camera_agreement(model(x), folds, SIZE)["inside"])
