@@ -21,6 +21,8 @@ def read_image(path, grey=False):
     Raises FileNotFoundError when there is no such file and ValueError when it is not an
     image OpenCV can decode."""
     path = as_path(path)
+    if path.is_dir():
+        raise IsADirectoryError(f"{path}: is a folder; expected an image file")
     if not path.is_file():
         raise FileNotFoundError(f"{path}: no such image file")
     cv2 = require("cv2", f"{path}: reading images")

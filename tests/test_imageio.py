@@ -78,3 +78,9 @@ def test_write_refuses_16_bit_samples_a_format_would_saturate(name, tmp_path):
     assert list(tmp_path.iterdir()) == []
     for ok in ("out.png", "out.tif"):
         assert read_image(write_image(tmp_path / ok, img)).max() == 1000
+
+
+def test_read_image_of_a_folder_says_so(tmp_path):
+    """`gpudist fit DIR`: "is a folder", not "no such image file" (it exists)."""
+    with pytest.raises(IsADirectoryError, match="is a folder"):
+        read_image(tmp_path)
