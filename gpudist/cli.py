@@ -338,9 +338,11 @@ def _add_fit(sub):
                    help="IMAGE/VIDEO: write the edges and each detected line in its own "
                    "colour over the (first) frame")
     p.add_argument("--lines-out", metavar="LINES.txt",
-                   help="IMAGE/VIDEO: write the detected lines in the primitives format")
+                   help="IMAGE/VIDEO: write the detected lines (of every photo or frame) "
+                   "in the primitives format")
     p.add_argument("--size", type=_size_arg, metavar="WxH",
-                   help="image size (default: the size of --image)")
+                   help="image size (default: the size of --image; with a positional "
+                   "IMAGE or VIDEO, checked against its frames)")
     p.add_argument("--center", type=_finite_arg, nargs=2, metavar=("X", "Y"),
                    help="distortion centre, pixels (default: the image centre)")
     p.add_argument("--optimize-center", action="store_true",
@@ -362,7 +364,8 @@ def _add_fit(sub):
                    metavar="MODEL.json")
     p.add_argument("--image", metavar="IMG", help="an image to undistort with the model")
     p.add_argument("--undistorted", metavar="OUT.png",
-                   help="where to write the undistorted --image")
+                   help="where to write the undistorted --image; with a positional IMAGE, "
+                   "that photo (the first) undistorted")
     p.add_argument("--framing", default="crop", choices=("crop", "fit", "same"),
                    help="undistorted images: the largest output with a source for every pixel "
                    "(default), all of the source, or the input's grid")
@@ -400,6 +403,10 @@ def _cmd_fit(args):
         raise ValueError("--image and --undistorted go together: expected both or neither")
     outs = _fit_outputs(args, [args.lines, args.image])
     size, image = _fit_image_size(args)
+    if image is not None:
+        import numpy as np
+        _check_image_outputs(outs, image if image.dtype in (np.uint8, np.uint16, np.float32)
+                             else image.astype(np.float32))
     res = fit_lines(read_lines(args.lines), image_size=size, center=args.center,
                     optimize_center=args.optimize_center, kind=args.kind,
                     params=tuple(args.params or (2, 4)), zoom=args.zoom, loss=args.loss)
@@ -469,12 +476,14 @@ def _cmd_fit_pixels(args):
             raise ValueError(f"--frames goes with a VIDEO, got the image {sources[0]!r}")
         frames = [_photo(src) for src in sources]
         _same_size(frames, sources)
+        _distinct(frames, sources)
         if len(frames) > 1:
             print(f"{len(frames)} photos of one camera: their lines are pooled")
     h, w = frames[0].shape[:2]
     if args.size is not None and tuple(args.size) != (w, h):
         raise ValueError(f"--size {args.size[0]}x{args.size[1]} does not match {sources[0]} "
                          f"({w}x{h})")
+    _check_image_outputs(outs, frames[0])
     res = fit_image(frames, kind=args.kind, center=args.center,
                     optimize_center=args.optimize_center or args.center is None,
                     params=None if args.params is None else tuple(args.params),
@@ -484,6 +493,18 @@ def _cmd_fit_pixels(args):
         return EXIT_UNDETERMINED
     _write_fit_pixels_outputs(args, outs, res, frames)
     return EXIT_OK
+
+
+def _check_image_outputs(outs, first):
+    """Refuse, before the fit, an --undistorted (of ``first``'s kind) or --overlay (BGR uint8)
+    path whose format cannot hold it: else the model would be written and the run fail."""
+    import numpy as np
+
+    from .imageio import check_writable
+    if "--undistorted" in outs:
+        check_writable(outs["--undistorted"], first)
+    if "--overlay" in outs:
+        check_writable(outs["--overlay"], np.zeros((1, 1, 3), np.uint8))
 
 
 def _photo(src):
@@ -508,6 +529,19 @@ def _same_size(frames, sources):
         if img.shape[:2] != (h, w):
             raise ValueError(f"{src}: expected a photo of the first's size {w}x{h} (one "
                              f"camera), got {img.shape[1]}x{img.shape[0]}")
+
+
+def _distinct(frames, sources):
+    """Refuse a photo given twice (the same path, or another file of the same pixels): its
+    lines would count twice, shrinking the standard errors as if it were new evidence."""
+    import hashlib
+    seen = {}
+    for img, src in zip(frames, sources):
+        key = (img.shape, img.dtype.str, hashlib.blake2b(img.tobytes(), digest_size=16).digest())
+        if key in seen:
+            raise ValueError(f"{src}: the same photo as {seen[key]}; expected distinct photos "
+                             "(a repeated photo's lines would count twice)")
+        seen[key] = src
 
 
 def _write_fit_pixels_outputs(args, outs, res, frames):

@@ -120,6 +120,18 @@ def test_fit_several_photos_of_one_camera(scene_png, tmp_path, capsys):
     assert not m2.exists()
 
 
+def test_fit_refuses_a_photo_given_twice(scene_png, tmp_path, capsys):
+    """The same photo twice (one path twice, or a copy) would count its lines twice and shrink
+    the standard errors: refused by name, nothing written."""
+    copy = tmp_path / "copy.png"
+    copy.write_bytes(scene_png.read_bytes())
+    m = tmp_path / "m.json"
+    for args in ([str(scene_png), str(scene_png)], [str(scene_png), str(copy)]):
+        assert main(["fit", *args, "-o", str(m)]) == 2
+        assert "the same photo as" in capsys.readouterr().err
+    assert not m.exists()
+
+
 def test_sample_frames_errors_and_spread(tmp_path, shared_data):
     pytest.importorskip("av")
     from gpudist.lines.frames import is_video, sample_frames
@@ -151,3 +163,15 @@ def test_sample_frames_names_a_corrupt_frame(tmp_path):
     # decoding is sequential: frame 23 lies past the damage
     with pytest.raises(CorruptVideoError, match=r"bad.mp4: frame \d+ could not be decoded"):
         sample_frames(bad, 2)
+
+
+@pytest.mark.parametrize("flag", ["--undistorted", "--overlay"])
+def test_fit_refuses_an_image_format_it_cannot_write_before_the_fit(scene_png, tmp_path, capsys,
+                                                                   flag):
+    """An --undistorted or --overlay extension OpenCV cannot write is refused before the fit:
+    the model is not left behind by a run that fails (exit 2)."""
+    m = tmp_path / "m.json"
+    assert main(["fit", str(scene_png), "-o", str(m), flag, str(tmp_path / "out.xyz")]) == 2
+    out, err = capsys.readouterr()
+    assert "cannot write this format" in err and "automatic lines" not in out
+    assert not m.exists() and list(tmp_path.iterdir()) == []
