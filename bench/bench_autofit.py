@@ -42,8 +42,7 @@ import timing  # noqa: E402
 import gpudist  # noqa: E402
 from gpudist.evaluate import (camera_agreement, center_error,  # noqa: E402
                               corner_displacement_error, frame_radius, ipol_lines_in_image,
-                              lr_error,
-                              shape_error, straightness, unit_zoom)
+                              lr_error, shape_error, straightness, unit_zoom)
 from gpudist.imageio import read_image  # noqa: E402
 from gpudist.lines.geometry import fit_line  # noqa: E402
 from gpudist.lines.suite import (TARGET_CENTER, TARGET_LR, TARGET_MOVE, Case,  # noqa: E402
