@@ -44,7 +44,6 @@ from gpudist.evaluate import (camera_agreement, center_error,  # noqa: E402
                               corner_displacement_error, frame_radius, ipol_lines_in_image,
                               lr_error, shape_error, straightness, unit_zoom)
 from gpudist.imageio import read_image  # noqa: E402
-from gpudist.lines.geometry import fit_line  # noqa: E402
 from gpudist.lines.suite import (TARGET_CENTER, TARGET_LR, TARGET_MOVE, Case,  # noqa: E402
                                  lineless_images, suite)
 
@@ -193,12 +192,7 @@ def _bouguet_set():
 
 def _rows_rms(correct, rows):
     """RMS distance of the corrected points of each row to its own fitted line, pixels."""
-    d2 = []
-    for p in rows:
-        q = correct(p)
-        n, rho, _ = fit_line(q)
-        d2.append((q @ n - rho) ** 2)
-    return float(np.sqrt(np.mean(np.concatenate(d2))))
+    return straightness(None, [correct(p) for p in rows])
 
 
 def bench_cameras():
@@ -211,7 +205,8 @@ def bench_cameras():
         res = gpudist.fit_image(photos)
         seconds = time.perf_counter() - t0
         size = photos[0].shape[1::-1]
-        ours = unit_zoom(res.model).undistort_points
+        plain = {"rows_none": _rows_rms(lambda p: p, corners),
+                 "rows_fit": _rows_rms(unit_zoom(res.model).undistort_points, corners)}
         for label, cam in cams:
             agree = camera_agreement(res.model, cam, size)
             pp = cam.principal_point
@@ -222,9 +217,7 @@ def bench_cameras():
                          "corner_shift": res.fit.corner_shift,
                          "corner_shift_std": res.fit.corner_shift_std, "seconds": seconds,
                          "corner_rows": len(corners), "data_reach": reach,
-                         "rows_none": _rows_rms(lambda p: p, corners),
-                         "rows_fit": _rows_rms(ours, corners),
-                         "rows_calibration": _rows_rms(cam.undistort_points, corners),
+                         **plain, "rows_calibration": _rows_rms(cam.undistort_points, corners),
                          **agree})
     return rows
 

@@ -404,9 +404,8 @@ def _cmd_fit(args):
     outs = _fit_outputs(args, [args.lines, args.image])
     size, image = _fit_image_size(args)
     if image is not None:
-        import numpy as np
-        _check_image_outputs(outs, image if image.dtype in (np.uint8, np.uint16, np.float32)
-                             else image.astype(np.float32))
+        image = _fit_dtype(image)
+        _check_image_outputs(outs, image)
     res = fit_lines(read_lines(args.lines), image_size=size, center=args.center,
                     optimize_center=args.optimize_center, kind=args.kind,
                     params=tuple(args.params or (2, 4)), zoom=args.zoom, loss=args.loss)
@@ -416,12 +415,8 @@ def _cmd_fit(args):
     res.model.save(outs["-o"], overwrite=args.overwrite)
     print(f"wrote {outs['-o']}")
     if image is not None:
-        import numpy as np
-
         from .imageio import write_image
         from .undistort import Undistorter
-        if image.dtype not in (np.uint8, np.uint16, np.float32):
-            image = image.astype(np.float32)
         und = Undistorter(res.model, size, output=args.framing)(image)
         print(f"wrote {write_image(outs['--undistorted'], und, overwrite=args.overwrite)}")
     return EXIT_OK
@@ -507,10 +502,15 @@ def _check_image_outputs(outs, first):
         check_writable(outs["--overlay"], np.zeros((1, 1, 3), np.uint8))
 
 
-def _photo(src):
-    """The photo at ``src`` in a dtype the fit takes (others as float32)."""
+def _fit_dtype(image):
+    """``image`` in a dtype the engine takes (uint8, uint16, float32; others as float32)."""
     import numpy as np
+    return image if image.dtype in (np.uint8, np.uint16, np.float32) else \
+        image.astype(np.float32)
 
+
+def _photo(src):
+    """The photo at ``src`` in a dtype the fit takes (:func:`_fit_dtype`)."""
     from .imageio import read_image
     from .lines.frames import VIDEO_SUFFIXES
     try:
@@ -518,8 +518,7 @@ def _photo(src):
     except ValueError as exc:
         raise ValueError(f"{exc} (nor is its extension a video's: "
                          f"{', '.join(VIDEO_SUFFIXES)})") from exc
-    return image if image.dtype in (np.uint8, np.uint16, np.float32) else \
-        image.astype(np.float32)
+    return _fit_dtype(image)
 
 
 def _same_size(frames, sources):

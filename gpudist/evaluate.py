@@ -108,28 +108,19 @@ def camera_agreement(fitted, camera, size, reach=0.7, samples=65):
     within the frame)."""
     pts = frame_points(size, samples)
     w, h = as_size(size)
+    edge = pts[(pts[:, 0] <= -0.5) | (pts[:, 0] >= w - 0.5) | (pts[:, 1] <= -0.5)
+               | (pts[:, 1] >= h - 0.5)]
+    cam_src = camera.distort_points(edge)
+    shift = float(np.max(np.hypot(*(cam_src - edge).T)))
     fit = unit_zoom(fitted)
     if not fit.is_invertible(frame_radius(fit.center, size)):
-        return {"inside": np.inf, "boundary": np.inf,
-                "camera_shift": _largest_move(camera, pts, w, h)}
+        return {"inside": np.inf, "boundary": np.inf, "camera_shift": shift}
     pp = np.asarray(camera.principal_point, dtype=np.float64)
     near = np.hypot(*(pts - pp).T) <= reach * frame_radius(pp, size)
     inside = np.hypot(*(fit.undistort_points(pts[near]) - camera.undistort_points(pts[near])).T)
-    edge = _edge(pts, w, h)
-    boundary = np.hypot(*(fit.distort_points(edge) - camera.distort_points(edge)).T)
+    boundary = np.hypot(*(fit.distort_points(edge) - cam_src).T)
     return {"inside": float(np.max(inside)), "boundary": float(np.max(boundary)),
-            "camera_shift": _largest_move(camera, pts, w, h)}
-
-
-def _edge(pts, w, h):
-    """The points of :func:`frame_points` on the frame's outer edge."""
-    on = (pts[:, 0] <= -0.5) | (pts[:, 0] >= w - 0.5) | (pts[:, 1] <= -0.5) | (pts[:, 1] >= h - 0.5)
-    return pts[on]
-
-
-def _largest_move(camera, pts, w, h):
-    edge = _edge(pts, w, h)
-    return float(np.max(np.hypot(*(camera.distort_points(edge) - edge).T)))
+            "camera_shift": shift}
 
 
 def shape_error(fitted, true, size, samples=256):

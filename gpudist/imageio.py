@@ -68,9 +68,7 @@ def write_image(path, img, overwrite=True):
     if img.ndim not in (2, 3) or (img.ndim == 3 and img.shape[2] not in (1, 3, 4)):
         raise ValueError(f"{path}: expected an (h, w) or (h, w, C) image with C in 1, 3, 4, "
                          f"got shape {img.shape}")
-    if img.dtype.kind == "f" and path.suffix.lower() not in _FLOAT_FORMATS:
-        raise ValueError(f"{path}: {img.dtype} samples need one of {', '.join(_FLOAT_FORMATS)}; "
-                         f"expected uint8/uint16 for {path.suffix or 'no extension'}")
+    _check_float(path, img.dtype)
     if not path.parent.is_dir():
         raise FileNotFoundError(f"{path}: no such folder {path.parent}")
     data = _encode(path, img)
@@ -92,15 +90,19 @@ def check_writable(path, like):
     tiny = np.zeros((2, 2) + like.shape[2:3], dtype=like.dtype)
     if optional("cv2") is not None:
         _check_depth(path, tiny.dtype)
-    if tiny.dtype.kind == "f" and path.suffix.lower() not in _FLOAT_FORMATS:
-        raise ValueError(f"{path}: {tiny.dtype} samples need one of {', '.join(_FLOAT_FORMATS)}; "
-                         f"expected uint8/uint16 for {path.suffix or 'no extension'}")
+    _check_float(path, tiny.dtype)
     try:
         _encode(path, tiny)
     except ValueError:
         raise ValueError(f"{path}: OpenCV cannot write this format "
                          f"({path.suffix or 'no extension'}) for a {tiny.dtype} image of "
                          f"{tiny.shape[2] if tiny.ndim == 3 else 1} channel(s)") from None
+
+
+def _check_float(path, dtype):
+    if dtype.kind == "f" and path.suffix.lower() not in _FLOAT_FORMATS:
+        raise ValueError(f"{path}: {dtype} samples need one of {', '.join(_FLOAT_FORMATS)}; "
+                         f"expected uint8/uint16 for {path.suffix or 'no extension'}")
 
 
 def _check_depth(path, dtype):
