@@ -196,9 +196,18 @@ class PlaneEngine(Engine):
             name = "remap_plane_block"
             g.launch = ((g.grid[0] // BLOCK, g.grid[1]), LOCAL_BLOCK)
         guard = int(self.zero_copy and tuple(g.grid) != tuple(g.out_size))
-        return self._k(name, PIXEL_T="uchar" if bits == 8 else "ushort", PIXEL_BITS=bits,
-                       CHANNELS=g.channels, NPLANES=g.nplanes, WIDE_TAPS=int(wide),
-                       GUARD=guard)
+        shared = self._k(name, PIXEL_T="uchar" if bits == 8 else "ushort", PIXEL_BITS=bits,
+                         CHANNELS=g.channels, NPLANES=g.nplanes, WIDE_TAPS=int(wide),
+                         GUARD=guard)
+        # the engine's own kernel object: the arguments that never change are set once here
+        # (PoCL takes ~13 us per scalar argument set), the buffers per frame (submit)
+        kernel = cl.Kernel(shared.program, shared.function_name)
+        for i, value in ((2, np.int32(g.stride_px * g.channels)), (3, g.map_packed),
+                         (7, np.int32(g.grid[0])), (8, np.int32(g.out_size[0])),
+                         (9, np.int32(g.out_size[1]))):
+            kernel.set_arg(i, value)
+        g.dst_stride = None                              # set at the first frame
+        return kernel
 
     def _new_slot(self):
         """One set of padded source planes (border preset to the fill) and output planes."""
@@ -277,7 +286,6 @@ class PlaneEngine(Engine):
                                              **self._copy_args(g, plane.line_size,
                                                                g.src_size[1], "src")))
             ups.extend(g_ups)
-            stride = np.int32(g.stride_px * g.channels)
             s1 = srcs[1] if g.nplanes == 2 else srcs[0]
             outs = [out_frame.planes[p.index] for p in g.planes]
             if self.zero_copy:
@@ -289,10 +297,8 @@ class PlaneEngine(Engine):
                 targets = dsts
                 dst_stride = g.grid[0]
             d1 = targets[1] if g.nplanes == 2 else targets[0]
-            run = g.kernel(q, *g.launch, srcs[0], s1, stride, g.map_packed,
-                           targets[0], d1, np.int32(dst_stride), np.int32(g.grid[0]),
-                           np.int32(g.out_size[0]), np.int32(g.out_size[1]),
-                           wait_for=g_ups + last_downs if two else None)
+            run = self._launch(g, (srcs[0], s1, targets[0], d1), dst_stride,
+                               g_ups + last_downs if two else None)
             runs.append(run)
             for pl, buf in zip(outs, targets):
                 if self.zero_copy:
@@ -316,6 +322,17 @@ class PlaneEngine(Engine):
         if self.profile:
             self._pending_profile.append((ups, runs, downs))
         return Pending(self, frame, out_frame, downs, mapped)
+
+    def _launch(self, g, buffers, dst_stride, wait_for):
+        """Enqueue g's kernel on (src0, src1, dst0, dst1) ``buffers`` with output rows of
+        ``dst_stride`` elements; the other arguments were set with the kernel."""
+        k = g.kernel
+        for i, buf in zip((0, 1, 4, 5), buffers):
+            k.set_arg(i, buf)
+        if dst_stride != g.dst_stride:
+            k.set_arg(6, np.int32(dst_stride))
+            g.dst_stride = dst_stride
+        return cl.enqueue_nd_range_kernel(self.queue, k, *g.launch, wait_for=wait_for)
 
     def __call__(self, frame):
         """Undistort one av.VideoFrame; returns a new av.VideoFrame (same format, the
