@@ -92,3 +92,40 @@ def test_output_frames_are_reused_not_reallocated(clip, model, tmp_path, monkeyp
     with av.open(str(tmp_path / "o.mp4")) as c:
         first = next(c.decode(video=0)).to_ndarray(format="gray")
     assert np.ptp(first) > 0
+
+
+def test_frames_are_decoded_while_the_engine_opens(clip, model, tmp_path):
+    import threading
+    import time
+    from gpudist import Undistorter
+    seen = {}
+
+    def slow_undistorter(*args, **kwargs):
+        # the reader already runs: frames reach its queue before the engine exists
+        end = time.monotonic() + 10
+        reader = next(t for t in threading.enumerate() if t.name == "gpudist-decode")
+        while reader.q.qsize() < 4 and time.monotonic() < end:
+            time.sleep(0.01)
+        seen["queued"] = reader.q.qsize()
+        return Undistorter(*args, **kwargs)
+    s = undistort_video(clip, tmp_path / "o.mp4", model, undistorters=slow_undistorter)
+    assert seen["queued"] >= 4 and s["frames"] == 12
+
+
+def test_an_engine_that_fails_to_open_stops_the_reader_and_leaves_nothing(clip, model, tmp_path):
+    import threading
+
+    def failing(*args, **kwargs):
+        raise RuntimeError("no device today")
+    with pytest.raises(RuntimeError, match="no device today"):
+        undistort_video(clip, tmp_path / "o.mp4", model, undistorters=failing)
+    assert not [t for t in threading.enumerate() if t.name == "gpudist-decode"]
+    assert list(tmp_path.iterdir()) == []
+
+
+def test_read_ahead_holds_64_mib_of_frames_at_least_the_double_buffers():
+    from gpudist.video.pipeline import _read_ahead
+    assert _read_ahead("yuv420p", (1920, 1080), 2) == 64 * 2**20 // (1920 * 1080 * 3 // 2)
+    assert _read_ahead("yuv420p", (7680, 4320), 2) == 4
+    assert _read_ahead("yuv420p", (7680, 4320), 3) == 6
+    assert _read_ahead("gbrp16le", (16, 16), 2) == 64 * 2**20 // (16 * 16 * 6)
