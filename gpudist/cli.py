@@ -328,7 +328,8 @@ def _add_fit(sub):
     p.add_argument("source", nargs="*", metavar="IMAGE|VIDEO",
                    help="fit from the pixels alone: edges and straight lines are found "
                    "automatically in this photo, in several photos of one camera (their "
-                   "lines pooled; one size), or in --frames frames of this video")
+                   "lines pooled; one size, and one camera, lens and focal length where their EXIF "
+                   "says), or in --frames frames of this video")
     p.add_argument("--lines", metavar="FILE",
                    help="line points in the primitives format (number of lines; per line "
                    "its point count, then x y pairs)")
@@ -471,6 +472,7 @@ def _cmd_fit_pixels(args):
             raise ValueError(f"--frames goes with a VIDEO, got the image {sources[0]!r}")
         frames = [_photo(src) for src in sources]
         _same_size(frames, sources)
+        _one_camera(sources)
         _distinct(frames, sources)
         if len(frames) > 1:
             print(f"{len(frames)} photos of one camera: their lines are pooled")
@@ -528,6 +530,16 @@ def _same_size(frames, sources):
         if img.shape[:2] != (h, w):
             raise ValueError(f"{src}: expected a photo of the first's size {w}x{h} (one "
                              f"camera), got {img.shape[1]}x{img.shape[0]}")
+
+
+def _one_camera(sources):
+    """Refuse photos whose EXIF names another camera, lens or focal length than another's:
+    the distortion differs between them (a zoom lens's with its focal length)."""
+    from .profiles.exif import camera_mismatch
+    why = camera_mismatch(sources)
+    if why:
+        raise ValueError(f"{why}; expected photos of one camera and lens at one focal "
+                         "length (the distortion changes with each)")
 
 
 def _distinct(frames, sources):

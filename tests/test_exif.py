@@ -58,3 +58,23 @@ def test_lookup_exif_and_refusals(tmp_path):
     plain.write_bytes(b"\xff\xd8\xff\xda\x00\x02" + bytes(np.zeros(8, np.uint8)))
     with pytest.raises(ValueError, match="no EXIF"):
         read_exif(plain)
+
+
+def test_camera_mismatch_names_two_photos_that_differ(tmp_path):
+    from gpudist.profiles.exif import camera_mismatch
+    lens = "EF-S18-55mm f/3.5-5.6 IS II"
+    shots = {"a.jpg": ("Canon", "Canon EOS 600D", lens, 24.0),
+             "b.jpg": ("Canon", "Canon EOS 600D", lens, 24.04),      # the same, rounded
+             "c.jpg": ("Canon", "Canon EOS 600D", lens, 35.0),       # zoomed
+             "d.jpg": ("Canon", "Canon EOS 700D", lens, 24.0)}       # another body
+    for name, tags in shots.items():
+        (tmp_path / name).write_bytes(exif_jpeg(*tags))
+    plain = tmp_path / "plain.png"
+    plain.write_bytes(b"\x89PNG\r\n\x1a\n")
+    p = {name: tmp_path / name for name in shots}
+    assert camera_mismatch([p["a.jpg"], p["b.jpg"], plain]) == ""
+    assert camera_mismatch([plain, p["a.jpg"]]) == ""          # no EXIF: no evidence
+    why = camera_mismatch([p["a.jpg"], plain, p["c.jpg"]])
+    assert why.startswith(f"{p['c.jpg']}: its EXIF says Canon Canon EOS 600D {lens} at 35 mm")
+    assert why.endswith(f"{p['a.jpg']}'s Canon Canon EOS 600D {lens} at 24 mm")
+    assert "700D" in camera_mismatch([p["a.jpg"], p["d.jpg"]])

@@ -175,3 +175,25 @@ def test_fit_refuses_an_image_format_it_cannot_write_before_the_fit(scene_png, t
     out, err = capsys.readouterr()
     assert "cannot write this format" in err and "automatic lines" not in out
     assert not m.exists() and list(tmp_path.iterdir()) == []
+
+
+def test_fit_refuses_photos_whose_exif_names_another_focal_length(scene_png, tmp_path, capsys):
+    """Photos of one size whose EXIF says they were taken at two focal lengths (a zoom's
+    distortion changes with it) are refused by name before the fit; nothing is written."""
+    import cv2
+    from test_exif import exif_jpeg
+    img = cv2.imread(str(scene_png))
+    paths = []
+    for focal, view in ((18.0, img), (55.0, cv2.flip(img, 1))):
+        ok, jpg = cv2.imencode(".jpg", view, [cv2.IMWRITE_JPEG_QUALITY, 95])
+        assert ok
+        path = tmp_path / f"at_{focal:g}mm.jpg"
+        app1 = exif_jpeg("Canon", "Canon EOS 600D", "EF-S18-55mm", focal)[2:-2]
+        path.write_bytes(jpg.tobytes()[:2] + app1 + jpg.tobytes()[2:])
+        paths.append(str(path))
+    m = tmp_path / "m.json"
+    assert main(["fit", *paths, "-o", str(m)]) == 2
+    err = capsys.readouterr().err
+    assert "at_55mm.jpg: its EXIF says Canon Canon EOS 600D EF-S18-55mm at 55 mm" in err
+    assert "expected photos of one camera and lens at one focal length" in err
+    assert not m.exists()

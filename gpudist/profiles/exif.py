@@ -88,3 +88,38 @@ def lookup_exif(path, size):
                          "FocalLength (pass --lens and --focal instead)")
     camera = " ".join(tags[k] for k in ("make", "model") if k in tags) or None
     return lookup(tags["lens"], tags["focal"], size, camera=camera)
+
+
+#: the EXIF facts that tell one camera and lens setting from another
+_CAMERA_KEYS = ("make", "model", "lens", "focal")
+
+
+def camera_mismatch(paths):
+    """Why the photos at ``paths`` cannot come from one camera, lens and focal length, as
+    their EXIF says (a text naming two of them), or "" when nothing says so: photos without
+    EXIF (PNG, stripped JPEG) and facts missing from one of two photos are not evidence.
+    Focal lengths agree within 0.05 mm (EXIF rationals)."""
+    first = None
+    for path in paths:
+        try:
+            tags = {k: v for k, v in read_exif(path).items() if k in _CAMERA_KEYS}
+        except (ValueError, OSError, struct.error):
+            continue
+        if first is None:
+            first = (path, tags)
+            continue
+        for key in _CAMERA_KEYS:
+            a, b = first[1].get(key), tags.get(key)
+            if a is None or b is None:
+                continue
+            differ = abs(a - b) > 0.05 if key == "focal" else a != b
+            if differ:
+                return (f"{path}: its EXIF says {_describe(tags)}, {first[0]}'s "
+                        f"{_describe(first[1])}")
+    return ""
+
+
+def _describe(tags):
+    camera = " ".join(str(tags[k]) for k in ("make", "model", "lens") if k in tags)
+    focal = f" at {tags['focal']:g} mm" if "focal" in tags else ""
+    return (camera or "no camera") + focal
