@@ -683,5 +683,32 @@ def main(argv=None):
             return EXIT_INTERRUPTED
 
 
+def console(argv=None):
+    """The ``gpudist`` command (and ``python -m gpudist``): :func:`main`, then the exit."""
+    end_process(main(argv))
+
+
+def end_process(status):
+    """Exit with ``status``, skipping the interpreter's teardown when nothing is left to
+    finish: no thread but daemons, no child process, stdout and stderr flushed. Releasing
+    PoCL, LLVM and the codecs' memory at exit takes 60-100 ms of a video run (a time the
+    user waits for, FFmpeg's own exit does not); every output is complete and closed by
+    then. Otherwise, and when a flush fails, the normal exit (``sys.exit``)."""
+    import threading
+    others = [t for t in threading.enumerate()
+              if t is not threading.main_thread() and not t.daemon]
+    mp = sys.modules.get("multiprocessing")
+    if others or (mp is not None and mp.active_children()):
+        sys.exit(status)
+    try:
+        if "logging" in sys.modules:
+            sys.modules["logging"].shutdown()       # flush its handlers, as atexit would
+        sys.stdout.flush()
+        sys.stderr.flush()
+    except (OSError, ValueError):                   # a closed pipe: the normal way out
+        sys.exit(status)
+    os._exit(status)
+
+
 if __name__ == "__main__":
-    sys.exit(main())
+    console()
