@@ -1,8 +1,7 @@
 """The stages of the video pipeline, each a class: :class:`Reader` (a thread: demux, decode,
 count), :class:`DeviceStage` (the calling thread: frames through the PlaneEngine, double
-buffered), :class:`Writer` (a thread: encode, mux, copy audio and subtitles); the reader is
-started first (:func:`start_reader`: it decodes ahead while the engine opens), the others
-by :func:`run_stages`; their plumbing (threads that record their error, queues that give up when
+buffered), :class:`Writer` (a thread: encode, mux, copy audio and subtitles), wired by
+:func:`run_stages`; their plumbing (threads that record their error, queues that give up when
 a stage dies), and :func:`undistort_frames`, the same overlap for a stream of numpy frames
 (:meth:`gpudist.Undistorter.frames`).
 """
