@@ -5,15 +5,6 @@ from dataclasses import dataclass, field
 
 from .encoder import _clean_tags, frame_rate, open_encoder
 
-#: the stream types copied unchanged into the output (others are dropped)
-COPIED_TYPES = ("audio", "subtitle")
-
-
-def copied_streams(inp):
-    """The indices of ``inp``'s streams that are copied unchanged: its audio and subtitles."""
-    vin = inp.streams.video[0]
-    return {s.index for s in inp.streams if s is not vin and s.type in COPIED_TYPES}
-
 
 @dataclass
 class Output:
@@ -59,7 +50,7 @@ def _add_streams(container, inp, dst, choice, size, threads):
     for s in inp.streams:                  # in the input's order: #0 stays #0
         if s is vin:
             out.video = container.add_stream(choice.name, rate=frame_rate(vin))
-        elif s.type in COPIED_TYPES:
+        elif s.type in ("audio", "subtitle"):
             try:
                 o = container.add_stream_from_template(s)
             except Exception as exc:  # noqa: BLE001 -- a container that cannot hold it

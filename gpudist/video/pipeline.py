@@ -21,7 +21,7 @@ from .formats import LAYOUTS, SITINGS, rgb_fallback
 from .output import open_output
 from .planes import PlaneEngine
 from .probe import _import_av, probe
-from .stages import _Tally, halt, run_stages, start_reader
+from .stages import _Tally, run_stages
 from .threads import ThreadBudget
 
 
@@ -120,22 +120,20 @@ def undistort_video(src, dst, model, *, codec=None, preset=None, crf=None, bitra
     budget.claim_device_threads()
     inp = _open_input(av, src, budget.decoder)
     tmp = temp_beside(dst)
-    out = pbar = reader = None
+    out = pbar = None
     try:
         vin = inp.streams.video[0]
-        eng_fmt = _engine_format(av, vin.codec_context)
-        tally = _Tally(src, info.frames, info.format, skip_corrupt)
-        pbar = _progress_bar(src, info, vin) if progress else None
-        reader = start_reader(av, inp, eng_fmt, tally, _read_ahead(eng_fmt, info.size, slots),
-                              None if pbar is None else pbar.update)
-        engine, dev = _plane_engine(vin.codec_context, eng_fmt, model, dict(
+        engine, dev = _plane_engine(av, vin.codec_context, model, dict(
             interpolation=interpolation, fill=fill, output=output, device=device),
             chroma_siting, slots, profile, undistorters or Undistorter)
         enc = choose_encoder(av, vin.codec_context.name, vin.codec_context.pix_fmt,
                              vin.bit_rate, dst, codec=codec, preset=preset, crf=crf,
                              bit_rate=bit_rate, pix_fmt=pix_fmt, extra=encoder_options)
         out = open_output(av, inp, tmp, dst, enc, engine.out_size, budget.encoder)
-        stages = run_stages(reader, engine, out, slots, callback)
+        tally = _Tally(src, info.frames, info.format, skip_corrupt)
+        pbar = _progress_bar(src, info, vin) if progress else None
+        stages = run_stages((av, inp, engine.pix_fmt, tally), engine, out, slots, callback,
+                            None if pbar is None else pbar.update)
         out.close()
         out = None
         inp.close()
@@ -143,8 +141,6 @@ def undistort_video(src, dst, model, *, codec=None, preset=None, crf=None, bitra
             raise ValueError(f"{src}: decoded no frame; expected a video with frames")
         commit(tmp, dst, overwrite)
     except BaseException:
-        if reader is not None:
-            halt([reader])
         _close_quietly(out, inp)
         discard(tmp)
         raise
@@ -177,34 +173,18 @@ def _open_input(av, src, decoder_threads):
     return inp
 
 
-def _engine_format(av, icc):
-    """The pixel format the engine takes the input's frames in: their own where the engine
-    holds it natively, else planar RGB of the same depth (the RGB path)."""
-    if icc.pix_fmt in LAYOUTS:
-        return icc.pix_fmt
-    desc = av.VideoFormat(icc.pix_fmt)
-    bits = max((c.bits for c in desc.components), default=8)
-    alpha = any(getattr(c, "is_alpha", False) for c in desc.components)
-    return rgb_fallback(bits, alpha)
-
-
-#: decoded frames the reader may hold ahead of the device stage, in bytes (at least
-#: 2 * slots frames): it decodes while the engine opens, on the core start-up leaves idle
-READ_AHEAD_BYTES = 64 * 2**20
-
-
-def _read_ahead(eng_fmt, size, slots):
-    """How many frames of ``eng_fmt`` and ``size`` the reader may decode ahead."""
-    w, h = size
-    frame_bytes = sum(p.itemsize * p.channels * p.size(w, h)[0] * p.size(w, h)[1]
-                      for p in LAYOUTS[eng_fmt].planes)
-    return max(2 * slots, 4, READ_AHEAD_BYTES // max(frame_bytes, 1))
-
-
-def _plane_engine(icc, eng_fmt, model, undistorter_options, chroma_siting, slots, profile,
+def _plane_engine(av, icc, model, undistorter_options, chroma_siting, slots, profile,
                   undistorters):
-    """The PlaneEngine for the input's frames in ``eng_fmt`` and the OpenCL device."""
-    u = undistorters(model, (icc.width, icc.height), **undistorter_options)
+    """The PlaneEngine for the input's frames (its own pixel format when the engine holds it
+    natively, else planar RGB of the same depth: the RGB path) and the OpenCL device."""
+    w, h = icc.width, icc.height
+    eng_fmt = icc.pix_fmt
+    if eng_fmt not in LAYOUTS:
+        desc = av.VideoFormat(eng_fmt)
+        bits = max((c.bits for c in desc.components), default=8)
+        alpha = any(getattr(c, "is_alpha", False) for c in desc.components)
+        eng_fmt = rgb_fallback(bits, alpha)
+    u = undistorters(model, (w, h), **undistorter_options)
     return PlaneEngine(u, eng_fmt, chroma_siting=chroma_siting, colorspace=icc.colorspace,
                        color_range=icc.color_range, slots=slots, profile=profile), u.device
 

@@ -146,13 +146,6 @@ class Reader(_Stage):
         self.on_frame = on_frame
         self.seconds = 0.0                       # busy time, waits on ``q`` excluded
 
-    def settle(self, depth):
-        """Hold at most ``depth`` frames ahead from now on: the read-ahead of start-up
-        (:func:`start_reader`) is over, and frames decoded long before their turn would
-        leave the caches."""
-        with self.q.mutex:
-            self.q.maxsize = depth
-
     def _read(self):
         t0 = time.perf_counter()
         for packet in self.inp.demux(self.streams):
@@ -316,49 +309,34 @@ class Writer(_Stage):
         self.held = []
 
 
-def start_reader(av, inp, eng_fmt, tally, depth, on_frame=None):
-    """Start the reader thread on ``inp`` now, ``depth`` frames ahead at most: it decodes
-    while the device engine and the encoder are being opened, on a core that start-up leaves
-    idle. The video and its audio and subtitle streams (:func:`~.output.copied_streams`) are
-    read. Returns the started :class:`Reader` (its queue ``q``, its ``stop`` event)."""
-    from .output import copied_streams
-    reader = Reader(av, inp, copied_streams(inp), eng_fmt, tally,
-                    queue.Queue(maxsize=max(1, int(depth))), threading.Event(), on_frame)
-    reader.start()
-    return reader
-
-
-def run_stages(reader, engine, output, slots, callback=None):
-    """Run the stages to the end of the input: the started ``reader``
-    (:func:`start_reader`), the writer thread, the device stage in this thread. Returns
-    (reader, device stage, writer) for their counts and times; on any error (a stage's, the
-    callback's, KeyboardInterrupt) the threads are stopped and joined, and the error raised."""
+def run_stages(reader_args, engine, output, slots, callback=None, on_frame=None):
+    """Run the three stages to the end of the input: the reader and writer threads, the device
+    stage in this thread. ``reader_args``: (av, inp, eng_fmt, tally). Returns (reader,
+    device stage, writer) for their counts and times; on any error (a stage's, the callback's,
+    KeyboardInterrupt) the threads are stopped and joined, and the error raised."""
+    av, inp, eng_fmt, tally = reader_args
     depth = max(4, 2 * slots)
-    q_out, pool, stop = queue.Queue(maxsize=depth), queue.Queue(), reader.stop
+    q_in, q_out, pool = queue.Queue(maxsize=depth), queue.Queue(maxsize=depth), queue.Queue()
+    stop = threading.Event()
+    reader = Reader(av, inp, output.copies, eng_fmt, tally, q_in, stop, on_frame)
     writer = Writer(output, q_out, stop, pool)
     workers = [reader, writer]
-    device = DeviceStage(engine, reader.q, q_out, stop, workers, pool, slots, callback)
-    reader.settle(depth)
+    device = DeviceStage(engine, q_in, q_out, stop, workers, pool, slots, callback)
     try:
-        writer.start()
+        for w in workers:
+            w.start()
         device.run()
         for w in workers:
             while w.is_alive():
                 w.join(0.1)
         _raise_failed(workers)
     except BaseException:
-        halt(workers)
+        stop.set()
+        for w in workers:
+            if w.is_alive():
+                w.join(5)
         raise
     return reader, device, writer
-
-
-def halt(workers):
-    """Stop the stages' threads (they share one ``stop`` event) and join them."""
-    for w in workers:
-        w.stop.set()
-    for w in workers:
-        if w.is_alive():
-            w.join(5)
 
 
 
