@@ -694,11 +694,7 @@ def end_process(status):
     PoCL, LLVM and the codecs' memory at exit takes 60-100 ms of a video run (a time the
     user waits for, FFmpeg's own exit does not); every output is complete and closed by
     then. Otherwise, and when a flush fails, the normal exit (``sys.exit``)."""
-    import threading
-    others = [t for t in threading.enumerate()
-              if t is not threading.main_thread() and not t.daemon]
-    mp = sys.modules.get("multiprocessing")
-    if others or (mp is not None and mp.active_children()):
+    if not _nothing_left():
         sys.exit(status)
     try:
         if "logging" in sys.modules:
@@ -708,6 +704,16 @@ def end_process(status):
     except (OSError, ValueError):                   # a closed pipe: the normal way out
         sys.exit(status)
     os._exit(status)
+
+
+def _nothing_left():
+    """True when no thread but daemons runs besides this one and no child process is left
+    (what the normal exit would wait for)."""
+    import threading
+    others = [t for t in threading.enumerate()
+              if t is not threading.main_thread() and not t.daemon]
+    mp = sys.modules.get("multiprocessing")
+    return not others and not (mp is not None and mp.active_children())
 
 
 if __name__ == "__main__":
