@@ -78,3 +78,43 @@ def test_camera_mismatch_names_two_photos_that_differ(tmp_path):
     assert why.startswith(f"{p['c.jpg']}: its EXIF says Canon Canon EOS 600D {lens} at 35 mm")
     assert why.endswith(f"{p['a.jpg']}'s Canon Canon EOS 600D {lens} at 24 mm")
     assert "700D" in camera_mismatch([p["a.jpg"], p["d.jpg"]])
+
+
+def _focal_as_text(jpeg):
+    """``jpeg`` (of :func:`exif_jpeg`, little-endian) with its FocalLength entry retyped
+    ASCII, 8 characters: a broken writer's tag, read as text."""
+    at = jpeg.index(struct.pack("<HH", 0x920A, 5))
+    return jpeg[:at] + struct.pack("<HHI", 0x920A, 2, 8) + jpeg[at + 8:]
+
+
+def test_camera_mismatch_takes_a_focal_length_that_is_no_number_as_missing(tmp_path):
+    """A FocalLength tag read as text (a broken writer), or 0 (cameras write it for a
+    manual lens: unknown), is no evidence either way: not a TypeError, not a mismatch."""
+    from gpudist.profiles.exif import camera_mismatch
+    shot = ("Canon", "Canon EOS 600D", "EF-S18-55mm")
+    a, b, c = tmp_path / "a.jpg", tmp_path / "b.jpg", tmp_path / "c.jpg"
+    a.write_bytes(exif_jpeg(*shot, 24.0))
+    b.write_bytes(_focal_as_text(exif_jpeg(*shot, 24.0)))
+    c.write_bytes(exif_jpeg(*shot, 0.0))
+    assert isinstance(read_exif(b)["focal"], str)
+    assert camera_mismatch([a, b]) == camera_mismatch([b, b]) == ""
+    assert camera_mismatch([c, a]) == camera_mismatch([a, c]) == ""
+    other = tmp_path / "d.jpg"
+    other.write_bytes(_focal_as_text(exif_jpeg("Canon", "Canon EOS 700D", "EF-S18-55mm", 24)))
+    assert "700D" in camera_mismatch([b, other])
+
+
+def test_camera_mismatch_compares_each_fact_with_the_first_photo_that_states_it(tmp_path):
+    """The first photo names no lens (its EXIF lacks LensModel); the next two name two
+    lenses: they disagree, though each agrees with the first."""
+    from gpudist.profiles.exif import camera_mismatch
+    paths = [tmp_path / f"{k}.jpg" for k in "abc"]
+    for path, lens in zip(paths, ("EF-S18-55mm", "EF-S18-55mm", "EF 50mm f/1.8")):
+        path.write_bytes(exif_jpeg("Canon", "Canon EOS 600D", lens, 24.0))
+    jpeg = paths[0].read_bytes()                # its LensModel retagged LensSerialNumber
+    at = jpeg.index(struct.pack("<HH", 0xA434, 2))
+    paths[0].write_bytes(jpeg[:at] + struct.pack("<H", 0xA435) + jpeg[at + 2:])
+    assert "lens" not in read_exif(paths[0])
+    why = camera_mismatch(paths)
+    assert why.startswith(f"{paths[2]}: its EXIF says Canon Canon EOS 600D EF 50mm f/1.8 at 24")
+    assert why.endswith(f"{paths[1]}'s Canon Canon EOS 600D EF-S18-55mm at 24 mm")

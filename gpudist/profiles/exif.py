@@ -97,26 +97,35 @@ _CAMERA_KEYS = ("make", "model", "lens", "focal")
 def camera_mismatch(paths):
     """Why the photos at ``paths`` cannot come from one camera, lens and focal length, as
     their EXIF says (a text naming two of them), or "" when nothing says so: photos without
-    EXIF (PNG, stripped JPEG) and facts missing from one of two photos are not evidence.
-    Focal lengths agree within 0.05 mm (EXIF rationals)."""
-    first = None
+    EXIF (PNG, stripped JPEG) and facts missing from a photo are not evidence; each fact is
+    compared with the first photo that states it. Focal lengths agree within 0.05 mm (EXIF
+    rationals)."""
+    first = {}                                   # fact -> (path, tags) that first stated it
     for path in paths:
-        try:
-            tags = {k: v for k, v in read_exif(path).items() if k in _CAMERA_KEYS}
-        except (ValueError, OSError, struct.error):
-            continue
-        if first is None:
-            first = (path, tags)
-            continue
-        for key in _CAMERA_KEYS:
-            a, b = first[1].get(key), tags.get(key)
-            if a is None or b is None:
+        tags = _camera_tags(path)
+        for key, value in tags.items():
+            if key not in first:
+                first[key] = (path, tags)
                 continue
-            differ = abs(a - b) > 0.05 if key == "focal" else a != b
+            other, their = first[key]
+            seen = their[key]
+            differ = abs(value - seen) > 0.05 if key == "focal" else value != seen
             if differ:
-                return (f"{path}: its EXIF says {_describe(tags)}, {first[0]}'s "
-                        f"{_describe(first[1])}")
+                return f"{path}: its EXIF says {_describe(tags)}, {other}'s {_describe(their)}"
     return ""
+
+
+def _camera_tags(path):
+    """The _CAMERA_KEYS facts of ``path``'s EXIF ({} without one); a focal length that is no
+    positive number (a tag of another type; 0, written for a manual lens) is left out."""
+    try:
+        tags = {k: v for k, v in read_exif(path).items() if k in _CAMERA_KEYS}
+    except (ValueError, OSError, struct.error):
+        return {}
+    focal = tags.get("focal")
+    if not (isinstance(focal, (int, float)) and focal > 0):
+        tags.pop("focal", None)
+    return tags
 
 
 def _describe(tags):
