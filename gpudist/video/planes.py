@@ -85,9 +85,9 @@ class PlaneEngine(Engine):
     fill : float or sequence of floats
         With a DistortionMap: an RGB colour on the 8-bit scale, or one grey level.
 
-    One thread submits (the pipeline's feeding thread): the slots rotate and the cached
-    kernels take their arguments per call, so concurrent :meth:`submit` calls would mix
-    frames.
+    One thread submits (the pipeline's feeding thread): the slots rotate and the engine's
+    own kernels take their frame buffers per call, so concurrent :meth:`submit` calls would
+    mix frames.
     """
 
     def __init__(self, source, pix_fmt, chroma_siting=None, colorspace=None,
