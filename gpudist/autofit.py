@@ -310,15 +310,17 @@ def _verdict(fit, arrays, heldout_after, heldout_before, size, min_lines):
                        f"centre-to-corner radius)")
     if not std < max(SHIFT_STD_MAX, SHIFT_STD_REL * shift):
         return False, f"corner correction uncertain: {shift:.1f} +- {std:.1f} px"
+    # the lines end short of the corner: the corner figure extrapolates the model beyond them
+    # by (1 - reach) of the radius, which its standard error (the lines' noise) cannot show
+    corner = f"corner moves {shift:.1f} +- {std:.1f} px, lines reach {reach:.0%} of the way"
     if shift + 2.0 * std < SHIFT_STD_MAX:
-        return True, f"no measurable distortion: corner moves {shift:.1f} +- {std:.1f} px"
+        return True, f"no measurable distortion: {corner}"
     if not heldout_after <= HELDOUT_GAIN * heldout_before:
         return False, (f"no improvement on held-out lines ({heldout_before:.2f} px without "
                        f"correction, {heldout_after:.2f} px with it)")
     if not fit.determined:
         return False, fit.message
-    return True, (f"corner moves {shift:.1f} +- {std:.1f} px; held-out lines "
-                  f"{heldout_before:.2f} -> {heldout_after:.2f} px")
+    return True, (f"{corner}; held-out lines {heldout_before:.2f} -> {heldout_after:.2f} px")
 
 
 def fit_image(image, kind="polynomial", optimize_center=True, params=None, zoom=True,

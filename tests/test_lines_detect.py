@@ -227,6 +227,12 @@ def test_real_photo(shared_data, tmp_path, detector, folder, name, rms_max, verd
         assert fit.determined is verdict, fit.message
     if fit.determined:
         assert fit.message.startswith("corner moves")
+        # how far the lines reach toward the corner: the farthest point's radius
+        from gpudist.framing import far_radius
+        c = res.model.center
+        reach = max(np.hypot(*(a - c).T).max() for a in res.lines.lines) / far_radius(
+            c, (img.shape[1], img.shape[0]))
+        assert f"lines reach {reach:.0%} of the way" in fit.message
     else:
         assert re.search("corner correction uncertain|depends on its start", fit.message)
         assert fit.corner_shift_std > 1.0 or "depends on its start" in fit.message
