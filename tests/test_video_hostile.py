@@ -95,6 +95,14 @@ def test_audio_encoder_for_video_is_named_as_such(full, model, tmp_path):
         undistort_video(full, tmp_path / "o.mp4", model, codec="cinepak")
 
 
+def test_an_audio_or_image_container_is_named_and_nothing_is_left(full, model, tmp_path):
+    for name in ("o.wav", "o.png"):
+        with pytest.raises(ValueError, match=rf"{name}: this container cannot hold libx264 "
+                           r"video .*expected a container that can \(\.mp4"):
+            undistort_video(full, tmp_path / name, model)
+    assert list(tmp_path.iterdir()) == []
+
+
 def test_stream_order_is_kept(tmp_path, model):
     src = make_clip(tmp_path / "a.mp4", n=12, audio_first=True)
     with av.open(str(src)) as c:

@@ -49,14 +49,16 @@ def _add_streams(container, inp, dst, choice, size, threads):
     out = Output(container, None, None)
     for s in inp.streams:                  # in the input's order: #0 stays #0
         if s is vin:
-            out.video = container.add_stream(choice.name, rate=frame_rate(vin))
+            out.video = _video_stream(container, choice.name, frame_rate(vin), dst)
         elif s.type in ("audio", "subtitle"):
             try:
                 o = container.add_stream_from_template(s)
             except Exception as exc:  # noqa: BLE001 -- a container that cannot hold it
                 raise ValueError(f"{dst}: cannot carry {s.type} stream #{s.index} "
                                  f"({s.codec_context.name}) in this container ({exc}); "
-                                 "expected a container that can (e.g. .mkv)") from None
+                                 f"expected a container that can (e.g. "
+                                 f"{'.mov' if dst.suffix.lower() == '.mkv' else '.mkv'})"
+                                 ) from None
             o.metadata.update(_clean_tags(s.metadata))
             out.copies[s.index] = o
             out.copied.append(f"#{s.index} {s.type} {s.codec_context.name}")
@@ -64,3 +66,15 @@ def _add_streams(container, inp, dst, choice, size, threads):
             out.dropped.append(f"#{s.index} {s.type}")
     out.time_base = open_encoder(out.video, vin, choice, size, threads, dst)
     return out
+
+
+def _video_stream(container, codec, rate, dst):
+    """The output's video stream; ValueError naming ``dst`` when its container cannot hold
+    ``codec`` (an audio or image container: .wav, .png)."""
+    try:
+        return container.add_stream(codec, rate=rate)
+    except ValueError as exc:
+        raise ValueError(f"{dst}: this container cannot hold {codec} video ({exc}); "
+                         f"expected a container that can (.mp4, .mkv, .mov, ...) or a codec "
+                         f"this one holds (codec=...), got {dst.suffix or 'no extension'!r}"
+                         ) from None
