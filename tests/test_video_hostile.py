@@ -180,3 +180,31 @@ def test_very_slow_encoders_are_warned_about():
     assert any("cinepak" in w for w in _encoder_warnings("cinepak", {}))
     assert any("placebo" in w for w in _encoder_warnings("libx264", {"preset": "placebo"}))
     assert _encoder_warnings("libx264", {"preset": "veryfast"}) == []
+
+
+def test_a_timecode_track_is_reported_as_the_output_holds_it(tmp_path):
+    """MOV and MP4 muxers write the timecode track again from the video's tag (kept): it is
+    reported among the copied streams there, and as dropped where the output has none."""
+    av = pytest.importorskip("av")
+    src = tmp_path / "tc.mov"
+    with av.open(str(src), "w") as c:
+        v = c.add_stream("libx264", rate=25)
+        v.width, v.height, v.pix_fmt = 64, 48, "yuv420p"
+        v.metadata["timecode"] = "01:00:00:00"
+        for i in range(5):
+            frame = av.VideoFrame(64, 48, "yuv420p")
+            frame.pts = i
+            for packet in v.encode(frame):
+                c.mux(packet)
+        for packet in v.encode():
+            c.mux(packet)
+    with av.open(str(src)) as c:
+        assert [s.type for s in c.streams] == ["video", "data"]   # the muxer's tmcd track
+    model = RadialModel((31.5, 23.5), [1, 0, 1e-5])
+    for ext, has_track in ((".mov", True), (".mp4", True), (".mkv", False)):
+        s = undistort_video(src, tmp_path / f"o{ext}", model)
+        with av.open(str(tmp_path / f"o{ext}")) as c:
+            assert ("data" in [st.type for st in c.streams]) is has_track
+        label = "#1 data timecode 01:00:00:00 (written again from the video's tag)"
+        assert (s["copied_streams"], s["dropped_streams"]) == (
+            ([label], []) if has_track else ([], ["#1 data"]))

@@ -62,6 +62,9 @@ def _add_streams(container, inp, dst, choice, size, threads):
             o.metadata.update(_clean_tags(s.metadata))
             out.copies[s.index] = o
             out.copied.append(f"#{s.index} {s.type} {s.codec_context.name}")
+        elif _rewritten_timecode(s, vin, container):
+            out.copied.append(f"#{s.index} {s.type} timecode {s.metadata['timecode']} "
+                              "(written again from the video's tag)")
         else:
             out.dropped.append(f"#{s.index} {s.type}")
     out.time_base = open_encoder(out.video, vin, choice, size, threads, dst)
@@ -78,3 +81,15 @@ def _video_stream(container, codec, rate, dst):
                          f"expected a container that can (.mp4, .mkv, .mov, ...) or a codec "
                          f"this one holds (codec=...), got {dst.suffix or 'no extension'!r}"
                          ) from None
+
+
+#: muxers that write a timecode track (tmcd) from the video stream's "timecode" tag
+_TIMECODE_MUXERS = ("mov", "mp4")
+
+
+def _rewritten_timecode(s, vin, container):
+    """Whether the data stream ``s`` is the input's timecode track, which the output's muxer
+    writes again from the video's "timecode" tag (kept by open_encoder): not dropped."""
+    tc = s.metadata.get("timecode")
+    return (s.type == "data" and tc is not None and vin.metadata.get("timecode") == tc
+            and container.format.name in _TIMECODE_MUXERS)
