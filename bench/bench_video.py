@@ -13,13 +13,14 @@ most 0.65x FFmpeg lenscorrection. Ours runs under its thread budget
 GPUDIST_DEVICE naming a GPU the same script measures the GPU path.
 
 Needs the ffmpeg binary (apt-get install -y ffmpeg). Usage:
-    python bench/bench_video.py [--frames 300] [--repeats 3] [--size 1920x1080] [--clip F]
+    python bench/bench_video.py [--frames 300] [--repeats 5] [--size 1920x1080] [--clip F]
 """
 import argparse
 import json
 import os
 import resource
 import shutil
+import statistics
 import subprocess
 import sys
 import tempfile
@@ -40,7 +41,7 @@ def run(cmd):
 def parse_args():
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--frames", type=int, default=300)
-    ap.add_argument("--repeats", type=int, default=3)
+    ap.add_argument("--repeats", type=int, default=5)
     ap.add_argument("--stage-repeats", type=int, default=7)
     ap.add_argument("--size", default="1920x1080")
     ap.add_argument("--k1", type=float, default=-0.08,
@@ -144,10 +145,12 @@ def workloads(args, ffmpeg, tmp, src, model, mpath, w, h, m16, m16f):
         cap.release()
         wr.release()
 
-    runs = {"gpudist undistort (CLI)": ours_cli, "gpudist.undistort_video (API)": ours_api,
-                 "ffmpeg lenscorrection bilinear + x264": ff_lens,
-                 "ffmpeg decode + x264 (no filter)": ff_enc, "ffmpeg decode only": ff_dec,
-                 "OpenCV capture+remap+VideoWriter(mp4v)": opencv}
+    # in each round the runs a target compares follow one another (floor, CLI, lenscorrection,
+    # API; backwards every second round): the paired ratios compare like with like
+    runs = {"ffmpeg decode + x264 (no filter)": ff_enc, "gpudist undistort (CLI)": ours_cli,
+            "ffmpeg lenscorrection bilinear + x264": ff_lens,
+            "gpudist.undistort_video (API)": ours_api, "ffmpeg decode only": ff_dec,
+            "OpenCV capture+remap+VideoWriter(mp4v)": opencv}
     if args.baseline is not None:
         runs[f"baseline CLI ({args.baseline})"] = baseline_cli
     return runs, outs, summaries
@@ -215,12 +218,29 @@ def cpu_report(cpu, load, floor_key):
     return med
 
 
+def paired_ratios(times):
+    """Each target ratio taken within each round (the runs of a round follow one another,
+    so a machine whose speed drifts between rounds cancels), the median over the rounds."""
+    floor = times["ffmpeg decode + x264 (no filter)"]
+    lens = times["ffmpeg lenscorrection bilinear + x264"]
+    out = {}
+    for name, key in (("cli", "gpudist undistort (CLI)"),
+                      ("api", "gpudist.undistort_video (API)")):
+        out[f"ours_{name}_over_ffmpeg_decode_encode"] = statistics.median(
+            a / b for a, b in zip(times[key], floor))
+        out[f"ours_{name}_over_ffmpeg_lenscorrection"] = statistics.median(
+            a / b for a, b in zip(times[key], lens))
+    return out
+
+
 def end_to_end(args, runs, summaries, budget, w, h):
     """The interleaved end-to-end runs: medians, ratios against the targets, CPU seconds,
     our stages and thread counts."""
     summaries.clear()
     timed, cpu, load = with_cpu(runs)
-    times = interleaved(timed, repeats=args.repeats, warmup=0)
+    # the previous run's output is flushed to disk first (no run pays for another's writes),
+    # and every second round runs backwards (the floor is first in one, last in the next)
+    times = interleaved(timed, repeats=args.repeats, warmup=0, before=os.sync, alternate=True)
     med = medians(times)
     report(f"end to end, {w}x{h} H.264, {args.frames} frames (median of {args.repeats}), ms",
            med, baseline="ffmpeg lenscorrection bilinear + x264")
@@ -240,12 +260,17 @@ def end_to_end(args, runs, summaries, budget, w, h):
         med["OpenCV capture+remap+VideoWriter(mp4v)"]
     print("time ratios (<1: gpudist faster):",
           json.dumps({k: round(v, 3) for k, v in ratios.items()}))
+    paired = paired_ratios(times)
     for name in ("cli", "api"):
         a = ratios[f"ours_{name}_over_ffmpeg_decode_encode"]
         b = ratios[f"ours_{name}_over_ffmpeg_lenscorrection"]
+        pa = paired[f"ours_{name}_over_ffmpeg_decode_encode"]
+        pb = paired[f"ours_{name}_over_ffmpeg_lenscorrection"]
         print(f"targets ({name}): {a:.2f}x decode+encode (<= 1.25: "
               f"{'met' if a <= 1.25 else 'not met'}), {b:.2f}x lenscorrection (<= 0.65: "
-              f"{'met' if b <= 0.65 else 'not met'})")
+              f"{'met' if b <= 0.65 else 'not met'}); paired within each round: {pa:.2f}x "
+              f"({'met' if pa <= 1.25 else 'not met'}), {pb:.2f}x "
+              f"({'met' if pb <= 0.65 else 'not met'})")
     stage_profile = {k: float(np.median([s["stages"][k] for s in summaries]))
                      for k in summaries[0]["stages"]}
     share = float(np.median([s["undistort_share"] for s in summaries]))
@@ -258,6 +283,7 @@ def end_to_end(args, runs, summaries, budget, w, h):
 
     cpu_med = cpu_report(cpu, load, "ffmpeg decode + x264 (no filter)")
     return {"end_to_end_ms": med, "end_to_end_all_ms": times, "ratios": ratios,
+            "paired_ratios": paired,
             "cpu_seconds": cpu_med, "cpu_seconds_all": cpu, "load_average": load,
             "our_stage_seconds": stage_profile, "undistort_share": share, "threads": threads}
 

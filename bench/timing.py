@@ -14,14 +14,20 @@ from pathlib import Path
 RESULTS = Path(__file__).resolve().parent / "results"
 
 
-def interleaved(workloads, repeats=15, warmup=3):
-    """Time ``workloads`` ({name: callable}) round-robin; returns {name: [ms, ...]}."""
+def interleaved(workloads, repeats=15, warmup=3, before=None, alternate=False):
+    """Time ``workloads`` ({name: callable}) round-robin; returns {name: [ms, ...]}.
+    ``before``, if given, is called before each timed call, outside the timing; with
+    ``alternate`` every second round runs in the reverse order (ABBA: a drift of the
+    machine's speed, or a cost one run leaves to the next, falls on each side alike)."""
     for _ in range(warmup):
         for fn in workloads.values():
             fn()
     times = {name: [] for name in workloads}
-    for _ in range(repeats):
-        for name, fn in workloads.items():
+    for r in range(repeats):
+        order = list(workloads.items())
+        for name, fn in (order[::-1] if alternate and r % 2 else order):
+            if before is not None:
+                before()
             t0 = time.perf_counter()
             fn()
             times[name].append((time.perf_counter() - t0) * 1e3)
