@@ -11,6 +11,9 @@ $(STAMP): pyproject.toml setup.py Makefile
 	@test -x $(PY) || $(PYTHON) -m venv $(VENV)
 	$(PY) -m pip install -q --upgrade pip
 	$(PY) -m pip install -q -e ".[all]"
+	@# byte-compiled once, as pip does for a regular install: where PYTHONDONTWRITEBYTECODE
+	@# is set, every command would otherwise compile the package anew (~0.1 s a start)
+	@$(PY) -m compileall -q gpudist > /dev/null
 	@$(PY) -m gpudist devices --check > /dev/null; rc=$$?; \
 	if [ $$rc = 1 ]; then $(MAKE) --no-print-directory system-pocl; elif [ $$rc != 0 ]; then exit $$rc; fi
 	@touch $(STAMP)

@@ -16,6 +16,7 @@ Needs the ffmpeg binary (apt-get install -y ffmpeg). Usage:
     python bench/bench_video.py [--frames 300] [--repeats 5] [--size 1920x1080] [--clip F]
 """
 import argparse
+import compileall
 import json
 import os
 import resource
@@ -377,6 +378,9 @@ def main():
     mapx = np.where(np.isfinite(m[..., 0]), m[..., 0], -10).astype(np.float32)
     mapy = np.where(np.isfinite(m[..., 1]), m[..., 1], -10).astype(np.float32)
     m16, m16f = cv2.convertMaps(mapx, mapy, cv2.CV_16SC2)
+    # the CLI starts from byte-compiled modules, as an installed package does (where
+    # PYTHONDONTWRITEBYTECODE is set, an edited checkout would compile them in every run)
+    compileall.compile_dir(str(Path(gpudist.__file__).parent), quiet=1)
     runs, outs, summaries = workloads(args, ffmpeg, tmp, src, model, mpath, w, h, m16, m16f)
     # warm-up, and the outputs the check reads (the CLI's run also fills the on-disk caches
     # of compiled programs, PoCL's and gpudist's, as any earlier run on the machine would)
