@@ -228,7 +228,6 @@ def test_real_photo(shared_data, tmp_path, detector, folder, name, rms_max, verd
     if fit.determined:
         assert fit.message.startswith("corner moves")
         # how far the lines reach toward the corner: the farthest point's radius
-        from gpudist.framing import far_radius
         c = res.model.center
         reach = max(np.hypot(*(a - c).T).max() for a in res.lines.lines) / far_radius(
             c, (img.shape[1], img.shape[0]))
