@@ -125,7 +125,8 @@ def interruptible(signals=("SIGINT", "SIGTERM", "SIGHUP")):
 #: the library's names of arguments -> the CLI's flags (library messages name no flag)
 _FLAGS = (("skip_corrupt=True", "--skip-corrupt"), ("overwrite=True", "--overwrite"),
           ("rescale_model=True", "--rescale-model"), ("rescale_model: ", "--rescale-model: "),
-          ("codec: ", "--codec: "), ("codec=...", "--codec"), ("pix_fmt: ", "--pix-fmt: "), ("bitrate: ", "--bitrate: "),
+          ("codec: ", "--codec: "), ("codec=...", "--codec"), ("pix_fmt: ", "--pix-fmt: "),
+          ("bitrate: ", "--bitrate: "),
           ("chroma_siting: ", "--chroma-siting: "), ("interpolation: ", "--interpolation: "),
           ("fill: ", "--fill: "), ("alpha: ", "--alpha: "), ("board: ", "--board: "))
 
